@@ -1,0 +1,53 @@
+"""Encoder model with actuator-to-joint coupling (seed 6.1.1 eq. 6.2, 6.4.1).
+
+``q = C @ ((counts - zero) / gain)``: ``gain`` in counts per radian (may be
+negative), ``zero`` the counts at the zero-reference position, ``C`` the
+coupling matrix taking actuator angles to joint angles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def joints_from_counts(counts, zero, gain, coupling):
+    """Joint angles from encoder counts (seed eq. 6.2 with coupling, 6.4.1).
+
+    Parameters
+    ----------
+    counts : ndarray, shape (n_samples, 6) or (6,)
+    zero : ndarray, shape (6,)
+        Counts at the zero-reference position.
+    gain : ndarray, shape (6,)
+        Counts per radian.
+    coupling : ndarray, shape (6, 6)
+
+    Returns
+    -------
+    ndarray, same shape as `counts`
+        Joint angles, rad.
+    """
+    actuators = (np.asarray(counts, dtype=float) - zero) / gain
+    return actuators @ coupling.T
+
+
+def counts_from_joints(qs, zero, gain, coupling):
+    """Encoder counts (as floats) for joint angles; inverse of `joints_from_counts`.
+
+    ``counts = gain * (C^-1 q) + zero`` (seed 6.4.1).
+
+    Parameters
+    ----------
+    qs : ndarray, shape (n_samples, 6) or (6,)
+        Joint angles, rad.
+    zero, gain : ndarray, shape (6,)
+    coupling : ndarray, shape (6, 6)
+
+    Returns
+    -------
+    ndarray, same shape as `qs`
+        Counts, unrounded.
+    """
+    actuators = np.linalg.solve(coupling, np.atleast_2d(qs).T).T
+    counts = actuators * gain + zero
+    return counts.reshape(np.shape(qs))

@@ -1,0 +1,78 @@
+"""Plain-text tables of a calibration result, for the terminal and reports."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _unit(name):
+    if name.startswith("joint") or "phi" in name:
+        return "mrad", 1e3
+    if ".o_" in name:
+        return "mm", 1e3
+    return "1/m", 1.0
+
+
+def parameter_rows(result):
+    """Rows (name, unit, initial, updated, correction, std) in display units.
+
+    ``std`` is None for a parameter the data cannot determine.
+    """
+    frozen = {u.name for u in result.unidentifiable}
+    rows = []
+    for i, name in enumerate(result.names):
+        unit, k = _unit(name)
+        std = None if name in frozen else result.std[i] * k
+        rows.append((name, unit, result.initial[i] * k, result.parameters[i] * k, result.corrections[i] * k, std))
+    return rows
+
+
+def zero_rows(result):
+    """Rows (joint, old counts, new counts, new rounded, hex, std counts)."""
+    rows = []
+    for j in range(6):
+        calibrated = (j + 1) in result.joints and f"joint{j + 1}" not in {u.name for u in result.unidentifiable}
+        rows.append((
+            j + 1,
+            float(result.profile.zero[j]),
+            float(result.encoder_zero[j]),
+            int(result.encoder_zero_counts[j]),
+            result.encoder_zero_hex[j],
+            float(result.encoder_zero_std[j]) if calibrated else None,
+        ))
+    return rows
+
+
+def calibration_tables(result):
+    """The human-readable report of ``planecal calibrate``."""
+    rms0, max0 = result.residual_stats(initial=True)
+    rms, mx = result.residual_stats()
+    lines = [
+        f"{result.reason}",
+        f"samples used {result.samples_used}, bad reads {result.bad_reads}, outliers {len(result.outlier_rows)}, "
+        f"iterations {result.iterations}",
+        f"model error  initial: rms {rms0:.4f} mm, max {max0:.4f} mm   updated: rms {rms:.4f} mm, max {mx:.4f} mm",
+        f"condition number of the scaled Jacobian: {result.condition_number:.4g}",
+        "",
+        f"{'parameter':<14}{'unit':>6}{'initial':>14}{'updated':>14}{'correction':>14}{'std':>12}",
+    ]
+    for name, unit, initial, value, corr, std in parameter_rows(result):
+        std_text = "not ident." if std is None else f"{std:.4g}"
+        lines.append(f"{name:<14}{unit:>6}{initial:>14.6f}{value:>14.6f}{corr:>14.6f}{std_text:>12}")
+    lines += ["", "zero-reference counts to enter into the controller:",
+              f"{'joint':<7}{'old':>12}{'new':>16}{'rounded':>11}{'hex':>9}{'std':>10}"]
+    for joint, old, new, rounded, hx, std in zero_rows(result):
+        std_text = "-" if std is None else f"{std:.2f}"
+        lines.append(f"q{joint:<6}{old:>12.0f}{new:>16.3f}{rounded:>11d}{hx:>9}{std_text:>10}")
+    if result.unidentifiable:
+        lines.append("")
+        lines += [f"not identifiable: {u.message()}" for u in result.unidentifiable]
+    if result.outlier_rows:
+        lines.append(f"outlier rows: {', '.join(map(str, result.outlier_rows))}")
+    return "\n".join(lines)
+
+
+def histogram_counts(values, bins=20):
+    """Histogram of finite values: (counts, edges)."""
+    values = np.asarray(values, dtype=float)
+    return np.histogram(values[np.isfinite(values)], bins=bins)

@@ -1,0 +1,89 @@
+"""Laser distance sensor model (seed 6.1.2, eq. 6.5-6.8).
+
+The sensor is a point ``origin`` and a beam direction in the flange frame.
+The direction is ``Rot_z(phi_z) Rot_y(phi_y) z_flange``, written from the
+two angles ``phi = (phi_y, phi_z)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def beam_from_phi(phi):
+    """Unit beam direction in the flange frame (seed eq. 6.7).
+
+    ``z = [cos(pz) sin(py), sin(pz) sin(py), cos(py)]``.
+
+    Parameters
+    ----------
+    phi : array-like, shape (2,)
+        (pitch about flange y, roll about flange z), rad.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+    """
+    py, pz = phi
+    return np.array([np.cos(pz) * np.sin(py), np.sin(pz) * np.sin(py), np.cos(py)])
+
+
+def beam_derivative_from_phi(phi):
+    """Derivative of the beam direction with respect to ``phi`` (seed 6.2.2).
+
+    Parameters
+    ----------
+    phi : array-like, shape (2,)
+
+    Returns
+    -------
+    ndarray, shape (3, 2)
+        Columns ``dz/dphi_y`` and ``dz/dphi_z``.
+    """
+    py, pz = phi
+    return np.array(
+        [
+            [np.cos(pz) * np.cos(py), -np.sin(pz) * np.sin(py)],
+            [np.sin(pz) * np.cos(py), np.cos(pz) * np.sin(py)],
+            [-np.sin(py), 0.0],
+        ]
+    )
+
+
+def phi_from_beam(beam):
+    """Angles ``phi`` of a beam direction, inverse of `beam_from_phi`.
+
+    Parameters
+    ----------
+    beam : array-like, shape (3,)
+        Direction in the flange frame, any length.
+
+    Returns
+    -------
+    ndarray, shape (2,)
+        (phi_y in [0, pi], phi_z in (-pi, pi]).
+    """
+    x, y, z = np.asarray(beam, dtype=float) / np.linalg.norm(beam)
+    return np.array([np.arccos(np.clip(z, -1.0, 1.0)), np.arctan2(y, x)])
+
+
+def sensor2flange(origin, phi):
+    """Sensor frame in the flange frame (seed eq. 6.8).
+
+    Parameters
+    ----------
+    origin : array-like, shape (3,)
+        Beam origin in the flange frame, m.
+    phi : array-like, shape (2,)
+
+    Returns
+    -------
+    ndarray, shape (4, 4)
+        The z axis is the beam; x and y follow the two rotations.
+    """
+    py, pz = phi
+    cy, sy, cz, sz = np.cos(py), np.sin(py), np.cos(pz), np.sin(pz)
+    T = np.eye(4)
+    T[:3, :3] = [[cz * cy, -sz, cz * sy], [sz * cy, cz, sz * sy], [-sy, 0.0, cy]]
+    T[:3, 3] = origin
+    return T
