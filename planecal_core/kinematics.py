@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .transforms import dh_transforms
+from .transforms import cross, dh_transforms
 
 D, A, ALPHA, THETA = range(4)
 
@@ -30,12 +30,20 @@ def link2base_transforms(dh, qs):
         Frame 0 is the base itself, frame ``n_joints`` is the flange.
     """
     qs = np.atleast_2d(qs)
-    links = dh_transforms(dh[:, D], dh[:, A], dh[:, ALPHA], qs + dh[:, THETA])
     n_samples, n_joints = qs.shape
+    # Each link is Rot_z(q + theta) X with a constant X: only its first two
+    # rows depend on the joint angle.
+    constants = dh_transforms(dh[:, D], dh[:, A], dh[:, ALPHA], np.zeros(n_joints))
+    angles = qs + dh[:, THETA]
+    c, s = np.cos(angles)[..., None], np.sin(angles)[..., None]
+    links = np.empty((n_samples, n_joints, 4, 4))
+    links[:, :, 2:] = constants[:, 2:]
+    links[:, :, 0] = c * constants[:, 0] - s * constants[:, 1]
+    links[:, :, 1] = s * constants[:, 0] + c * constants[:, 1]
     frames = np.empty((n_samples, n_joints + 1, 4, 4))
     frames[:, 0] = np.eye(4)
     for i in range(n_joints):
-        frames[:, i + 1] = frames[:, i] @ links[:, i]
+        np.matmul(frames[:, i], links[:, i], out=frames[:, i + 1])
     return frames
 
 
@@ -107,5 +115,5 @@ def geometric_jacobians(dh, qs):
     frames = link2base_transforms(dh, qs)
     axes, points = joint_axes(frames)
     o_flange = frames[:, -1, :3, 3]
-    linear = np.cross(axes, o_flange[:, None, :] - points)
+    linear = cross(axes, o_flange[:, None, :] - points)
     return np.concatenate([linear, axes], axis=2).transpose(0, 2, 1)

@@ -24,6 +24,7 @@ import numpy as np
 
 from .kinematics import joint_axes, link2base_transforms
 from .sensor import beam_derivative_from_phi, beam_from_phi
+from .transforms import cross
 
 
 @dataclass(frozen=True)
@@ -233,15 +234,15 @@ class SystemModel:
         J = np.zeros((n, lay.size))
 
         axes, axis_points = joint_axes(state.frames)
-        lever = np.cross(points[:, None, :] - axis_points, state.n_tildes[:, None, :])
-        dd_dq = -np.einsum("nij,nij->ni", axes, lever) / s[:, None]
+        # w . ((p - a) x n~) = (p - a) . (n~ x w): one batch of cross products.
+        n_cross_w = cross(np.broadcast_to(state.n_tildes[:, None, :], axes.shape), axes)
+        dd_dq = -np.einsum("nij,nij->ni", points[:, None, :] - axis_points, n_cross_w) / s[:, None]
         joint_index = [j - 1 for j in lay.joints]
         J[:, : lay.n_joints] = dd_dq @ self.coupling[:, joint_index]
 
         n_flange = np.einsum("nji,nj->ni", R, state.n_tildes)
         J[:, lay.origin] = -n_flange / s[:, None]
         J[:, lay.phi] = -(d / s)[:, None] * (n_flange @ beam_derivative_from_phi(x[lay.phi]))
-        for k in range(lay.n_planes):
-            mine = planes == k
-            J[mine, lay.plane(k)] = -points[mine] / s[mine, None]
+        plane_columns = lay.plane(0).start + 3 * planes[:, None] + np.arange(3)
+        J[np.arange(n)[:, None], plane_columns] = -points / s[:, None]
         return J

@@ -111,6 +111,33 @@ SECTION_SPECS = {
         "outlier_sigma": Field("number", default=4.0, check=_positive),
         "eliminate_outliers": Field("boolean", default=True),
     },
+    # The sampling run (seed 7.1.2, 7.1.3); every key optional.
+    "sampling": {
+        "calibration_position_deg": Field("array", (6,), default=None),
+        "cone_deg": Field("number", default=30.0, check=_nonneg),
+        "dwell_cycles": Field("integer", default=5, check=_positive),
+        "distance_margin_mm": Field("number", default=5.0, check=_nonneg),
+        "edge_margin_mm": Field("number", default=20.0, check=_nonneg),
+        "stable_spread_mm": Field("number", default=0.005, check=_positive),
+        "buffer_size": Field("integer", default=100, check=_positive),
+        "max_out_of_range": Field("integer", default=400, check=_positive),
+    },
+    # Where the real devices are (seed appendix C, 7.1.3).
+    "connection": {
+        "rt_host": Field("string", default=""),
+        "rt_port": Field("integer", default=5555, check=_positive),
+        "local_port": Field("integer", default=5556, check=_positive),
+        "laser_port": Field("string", default=""),
+        "laser_baud": Field("integer", default=115200, check=_positive),
+    },
+    # The collision check of every sampling path (seed 9.3): boxes in the base frame, m.
+    "collision": {
+        "enabled": Field("boolean", default=True),
+        "floor_z": Field("number", default=0.0),
+        "table_box": Field("array", (2, 3), default=None),
+        "plate_thickness": Field("number", default=0.01, check=_positive),
+        "margin": Field("number", default=0.005, check=_nonneg),
+    },
 }
 REQUIRED_SECTIONS = ("robot", "encoder", "sensor", "plane")
 #: Sections that are arrays of tables.
@@ -321,6 +348,8 @@ def _parse_section(name, table, problems, prefix):
             out[key] = _parse_field(f"{prefix}.{key}", f, table[key], problems)
         elif f.default is REQUIRED:
             problems.add(f"{prefix}.{key}", "missing")
+        elif f.kind == "array" and f.default is not None:
+            out[key] = np.array(f.default, dtype=float)
         else:
             out[key] = copy.deepcopy(f.default)
     return out

@@ -228,7 +228,7 @@ def _line_numbers(text):
     return out
 
 
-def format_row(counts, distance_mm, plane, is_csv=False):
+def format_row(counts, distance_mm, plane=None, is_csv=False):
     """One data line of a sample file.
 
     Parameters
@@ -236,11 +236,11 @@ def format_row(counts, distance_mm, plane, is_csv=False):
     counts : array-like, shape (6,), int
     distance_mm : float or None
         None (or 0) writes a bad read.
-    plane : int
-        1-based.
+    plane : int or None
+        1-based; None for a file without the plane column.
     """
     dm = "0" if not distance_mm else f"{distance_mm:.5f}"
-    fields = [str(int(c)) for c in counts] + [dm, str(int(plane))]
+    fields = [str(int(c)) for c in counts] + [dm] + ([] if plane is None else [str(int(plane))])
     return ("," if is_csv else "\t").join(fields) + "\n"
 
 
@@ -267,13 +267,15 @@ class SampleWriter:
         self.path = Path(path)
         self.is_csv = self.path.suffix.lower() == ".csv"
         self.rows_before = 0
+        self.with_plane = True
         exists = self.path.exists() and self.path.stat().st_size > 0
         if exists and not resume:
             raise InputError(f"{self.path}: file exists (use resume to continue it, or choose another name)")
         if exists:
+            self._mend_last_line()
             existing = load_samples(self.path)
             self.rows_before = len(existing) + existing.bad_reads
-            self._cut_torn_line()
+            self.with_plane = self._has_plane_column()
         try:
             self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         except OSError as exc:
@@ -281,11 +283,26 @@ class SampleWriter:
         if not exists:
             self._write(header_line(self.is_csv) + "".join(f"# {c}\n" for c in comments))
 
-    def _cut_torn_line(self):
+    def _mend_last_line(self):
+        """End the file with a newline, cutting a last row torn by a killed writer."""
         data = self.path.read_bytes()
-        if data and not data.endswith(b"\n"):
+        if data.endswith(b"\n"):
+            return
+        try:
+            samples_from_text(data.decode("utf-8") + "\n", self.path)
+        except (InputError, UnicodeDecodeError):
             with open(self.path, "r+b") as f:
                 f.truncate(data.rfind(b"\n") + 1)
+        else:
+            with open(self.path, "ab") as f:
+                f.write(b"\n")
+
+    def _has_plane_column(self):
+        with open(self.path, encoding="utf-8") as f:
+            for line in f:
+                if line.strip() and not line.lstrip().startswith("#"):
+                    return len(_split(line.strip(), self.is_csv)) == 8
+        return True
 
     def _write(self, text):
         os.write(self._fd, text.encode("utf-8"))
@@ -293,7 +310,9 @@ class SampleWriter:
 
     def append(self, counts, distance_mm, plane=1):
         """Write one sample (``distance_mm`` None or 0 for a bad read) and flush it."""
-        self._write(format_row(counts, distance_mm, plane, self.is_csv))
+        if not self.with_plane and plane != 1:
+            raise InputError(f"{self.path}: has no plane column, cannot record a sample of plane {plane}")
+        self._write(format_row(counts, distance_mm, plane if self.with_plane else None, self.is_csv))
 
     def close(self):
         if self._fd is not None:

@@ -20,9 +20,16 @@ from .model import SystemModel, actuators_from_counts
 #: A scaled singular value below this share of the largest is a direction the
 #: data do not determine.
 NULL_RCOND = 1e-8
+#: A scaled singular value ratio above this needs no SVD to call it full rank.
+CLEARLY_FULL_RANK = 1e-5
 #: Components of a null direction above this (scaled) name its partners.
 PARTNER_SHARE = 0.1
-MAX_DAMPING_TRIES = 30
+MAX_DAMPING_TRIES = 12
+#: A full Gauss-Newton step that would lower the cost by less than this share
+#: of it is below floating-point rounding: the fit has converged.
+COST_RTOL = 1e-13
+#: No lower cost found while a full step promised this share of it: a stall.
+STALL_RTOL = 1e-6
 
 
 @dataclass
@@ -131,6 +138,50 @@ def _scaled_svd(J):
     return scale, U, S, Vt
 
 
+@dataclass
+class _Linearization:
+    """The column-scaled Jacobian of the free parameters at one point.
+
+    The SVD found the null directions and froze them, so what is left is
+    well enough conditioned for the eigen-decomposition of the scaled normal
+    matrix, which is several times cheaper than an SVD of the tall Jacobian.
+    """
+
+    scale: np.ndarray        # (n_free,)
+    eigenvalues: np.ndarray  # (n_free,), the squared singular values, descending
+    vectors: np.ndarray      # (n_free, n_free), columns
+    projection: np.ndarray   # (n_free,), V^T Js^T r
+
+    @classmethod
+    def at(cls, J, r):
+        scale = np.linalg.norm(J, axis=0)
+        scale[scale == 0] = 1.0
+        Js = J / scale
+        w, V = np.linalg.eigh(Js.T @ Js)
+        w, V = np.maximum(w[::-1], 0.0), V[:, ::-1]
+        return cls(scale, w, V, V.T @ (Js.T @ r))
+
+    @property
+    def singular_values(self):
+        return np.sqrt(self.eigenvalues)
+
+    def _inverse(self, damping):
+        keep = self.eigenvalues > (NULL_RCOND * self.eigenvalues[0] ** 0.5) ** 2
+        return np.where(keep, 1.0 / np.where(keep, self.eigenvalues + damping, 1.0), 0.0)
+
+    def step(self, damping=0.0):
+        """Parameter step (unscaled) for a Levenberg-Marquardt damping, shape (n_free,)."""
+        return (self.vectors @ (self._inverse(damping) * self.projection)) / self.scale
+
+    def predicted_decrease(self):
+        """Cost decrease a full Gauss-Newton step promises (linear model)."""
+        return float(self.projection**2 @ self._inverse(0.0))
+
+    def covariance(self, s2):
+        """``s^2 (J^T J)^-1`` of the free parameters."""
+        return (self.vectors * self._inverse(0.0)) @ self.vectors.T / np.outer(self.scale, self.scale) * s2
+
+
 def find_unidentifiable(J, names, prefer=()):
     """Freeze parameters until the column-scaled Jacobian has full rank.
 
@@ -152,6 +203,9 @@ def find_unidentifiable(J, names, prefer=()):
     """
     free = np.ones(J.shape[1], dtype=bool)
     found = []
+    lin = _Linearization.at(J, np.zeros(len(J)))
+    if lin.eigenvalues[-1] > (CLEARLY_FULL_RANK * lin.eigenvalues[0] ** 0.5) ** 2:
+        return free, found  # far from any null direction: the cheap test settles it
     while free.any():
         idx = np.flatnonzero(free)
         _, _, S, Vt = _scaled_svd(J[:, idx])
@@ -230,67 +284,60 @@ def identify(
     cost = float(r @ r)
     history = [IterationRecord(0, *_stats(r), int(used.sum()))]
     damping = 0.0
-    used_damping = 0.0
     converged = False
     success = True
-    reason = ""
+    reason = f"stopped after the maximum of {max_iterations} iterations"
     iteration = 0
-    while True:
-        if iteration >= max_iterations:
-            reason = f"stopped after the maximum of {max_iterations} iterations"
-            break
+    lin = _Linearization.at(J[:, free], r)
+    while iteration < max_iterations:
         iteration += 1
-        Jf = J[used][:, free]
-        scale, U, S, Vt = _scaled_svd(Jf)
-        g = U.T @ r[used]
-        keep = S > NULL_RCOND * S[0]
-        gauss_newton = np.zeros(n_params)
-        gauss_newton[free] = (Vt.T @ np.where(keep, g / np.where(keep, S, 1.0), 0.0)) / scale
-        improvement = float(np.mean(np.abs(gauss_newton[free])))
-        step = None
-        if improvement >= improvement_limit:
-            step = _damped_step(model, x, actuators, distances, planes, used, free, scale, S, Vt, g, keep, cost, damping)
-            if step is None:
-                success = converged = improvement < 1e-6
-                reason = (
-                    "converged: no step reduces the cost further" if success
-                    else "diverged: no damped step reduces the cost"
-                )
-                break
-            x, state, r, cost, used_damping = step
-            damping = used_damping / 10.0 if used_damping > 1e-12 * S[0] ** 2 else 0.0
-            J = model.jacobian(x, state, planes)
-        record = IterationRecord(iteration, *_stats(r[used]), int(used.sum()), improvement,
-                                 used_damping if step else 0.0)
-        history.append(record)
-        if improvement < improvement_limit:
-            removed = _eliminate(r, used, outlier_sigma) if eliminate_outliers else 0
-            record.outliers_removed = removed
-            if removed == 0:
-                converged = True
-                reason = f"converged: mean correction {improvement:.3g} below the improvement limit {improvement_limit:.3g}"
-                break
-            if free.sum() > used.sum():
+        improvement = float(np.mean(np.abs(lin.step())))
+        # Below rounding a full step gains nothing: the fit is as good as it gets.
+        at_floor = lin.predicted_decrease() <= COST_RTOL * cost
+        record = IterationRecord(iteration, 0.0, 0.0, int(used.sum()), improvement)
+        if improvement >= improvement_limit and not at_floor:
+            step = _damped_step(model, x, actuators, distances, planes, used, free, lin, cost, damping)
+            if step is None and lin.predicted_decrease() > STALL_RTOL * cost:
                 success = False
-                reason = "outlier elimination left too few samples"
+                reason = "diverged: no damped step lowers the cost, though the linear model says one should"
+                history.append(record)
                 break
-            cost = float(r[used] @ r[used])
+            if step is None:
+                at_floor = True
+            else:
+                x, state, r, cost, record.damping = step
+                damping = record.damping / 10.0 if record.damping > 1e-12 * lin.eigenvalues[0] else 0.0
+                J = model.jacobian(x, state, planes)
+                lin = _Linearization.at(J[used][:, free], r[used])
+        record.max_abs_error, record.rms_error = _stats(r[used])
+        history.append(record)
+        if improvement >= improvement_limit and not at_floor:
+            continue
+        # Converged: eliminate outliers from this fit (seed 7.2) and fit again.
+        record.outliers_removed = _eliminate(r, used, outlier_sigma) if eliminate_outliers else 0
+        if record.outliers_removed == 0:
+            converged = True
+            reason = (
+                f"converged: mean correction {improvement:.3g} below the improvement limit {improvement_limit:.3g}"
+                if improvement < improvement_limit
+                else f"converged: no step lowers the cost further (mean correction {improvement:.3g})"
+            )
+            break
+        if free.sum() > used.sum():
+            success = False
+            reason = "outlier elimination left too few samples"
+            break
+        cost = float(r[used] @ r[used])
+        lin = _Linearization.at(J[used][:, free], r[used])
 
-    if not np.all(np.isfinite(x)):  # a guard: a failed step never becomes x
-        x, success, reason = x0.copy(), False, "diverged: the parameters left the model's valid range"
-    Jf = J[used][:, free]
-    scale, _, S, Vt = _scaled_svd(Jf)
     dof = max(int(used.sum()) - int(free.sum()), 1)
-    s2 = float(r[used] @ r[used]) / dof
-    inv_S2 = np.where(S > NULL_RCOND * S[0], 1.0 / np.maximum(S, 1e-300) ** 2, 0.0)
-    cov_free = (Vt.T * inv_S2) @ Vt / np.outer(scale, scale) * s2
     covariance = np.zeros((n_params, n_params))
-    covariance[np.ix_(free, free)] = cov_free
+    covariance[np.ix_(free, free)] = lin.covariance(float(r[used] @ r[used]) / dof)
     std = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
     with np.errstate(divide="ignore", invalid="ignore"):
-        correlation = covariance / np.outer(std, std)
-    correlation = np.where(np.outer(std, std) > 0, correlation, 0.0)
+        correlation = np.where(np.outer(std, std) > 0, covariance / np.outer(std, std), 0.0)
     np.fill_diagonal(correlation, np.where(free, 1.0, 0.0))
+    S = lin.singular_values
     return Fit(
         x=x, x0=x0, std=std, covariance=covariance, correlation=correlation, singular_values=S, free=free,
         used=used, residuals=r, initial_residuals=initial_residuals, iterations=iteration, converged=converged,
@@ -298,7 +345,7 @@ def identify(
     )
 
 
-def _damped_step(model, x, actuators, distances, planes, used, free, scale, S, Vt, g, keep, cost, damping):
+def _damped_step(model, x, actuators, distances, planes, used, free, lin, cost, damping):
     """The first step, from `damping` up, that lowers the cost (Levenberg-Marquardt).
 
     Returns
@@ -306,16 +353,14 @@ def _damped_step(model, x, actuators, distances, planes, used, free, scale, S, V
     tuple (x, state, residuals, cost, damping) or None
     """
     for _ in range(MAX_DAMPING_TRIES):
-        filt = np.where(keep, S / (S**2 + damping), 0.0)
         x_new = x.copy()
-        x_new[free] += (Vt.T @ (filt * g)) / scale
+        x_new[free] += lin.step(damping)
         state = model.state(x_new, actuators, planes)
         r = distances - state.distances
         cost_new = float(r[used] @ r[used])
-        valid = np.isfinite(cost_new) and np.all(state.distances[used] > 0)
-        if valid and cost_new <= cost:
+        if np.isfinite(cost_new) and cost_new < cost and np.all(state.distances[used] > 0):
             return x_new, state, r, cost_new, damping
-        damping = max(damping * 10.0, 1e-6 * S[0] ** 2)
+        damping = max(damping * 10.0, 1e-6 * lin.eigenvalues[0])
     return None
 
 

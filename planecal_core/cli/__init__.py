@@ -28,6 +28,8 @@ def build_parser():
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     # Every module of this package is one sub-command.
     for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):
+            continue
         importlib.import_module(f".{info.name}", __name__).add_parser(sub)
     return parser
 

@@ -1,0 +1,67 @@
+import numpy as np
+import pytest
+
+from planecal_core.model import ParameterLayout, SystemModel, actuators_from_counts
+from planecal_core.sensor import beam_from_phi
+from synthetic import make_samples, make_truth
+
+
+def _perturbed_x(model, profile, rng):
+    x = model.initial_parameters(profile)
+    x[: model.layout.n_joints] = rng.uniform(-0.01, 0.01, model.layout.n_joints)
+    return x
+
+
+@pytest.mark.parametrize("robot", ["mc70", "mc70_3planes", "ur5"])
+def test_analytic_jacobian_matches_central_differences(robot, request, rng):
+    profile = request.getfixturevalue(robot)
+    truth = make_truth(profile, rng)
+    samples = make_samples(profile, truth, rng, 12)
+    model = SystemModel.from_profile(profile, joints=(1, 2, 3, 4, 5, 6))
+    x = _perturbed_x(model, profile, rng)
+    a = actuators_from_counts(samples.counts, profile.zero, profile.gain)
+    J = model.jacobian(x, model.state(x, a, samples.planes), samples.planes)
+    h = 1e-7
+    for i in range(model.layout.size):
+        dx = np.zeros_like(x)
+        dx[i] = h
+        fd = (model.distances(x + dx, a, samples.planes) - model.distances(x - dx, a, samples.planes)) / (2 * h)
+        np.testing.assert_allclose(J[:, i], fd, rtol=1e-5, atol=1e-8, err_msg=model.layout.names[i])
+
+
+def test_batch_distances_equal_a_loop_of_single_samples(mc70_3planes, rng):
+    profile = mc70_3planes
+    samples = make_samples(profile, make_truth(profile, rng), rng, 9)
+    model = SystemModel.from_profile(profile)
+    x = _perturbed_x(model, profile, rng)
+    a = actuators_from_counts(samples.counts, profile.zero, profile.gain)
+    batch = model.distances(x, a, samples.planes)
+    J = model.jacobian(x, model.state(x, a, samples.planes), samples.planes)
+    for i in range(len(samples)):
+        one = model.state(x, a[i : i + 1], samples.planes[i : i + 1])
+        assert one.distances[0] == pytest.approx(batch[i], abs=1e-15)
+        np.testing.assert_allclose(model.jacobian(x, one, samples.planes[i : i + 1])[0], J[i], atol=1e-14)
+
+
+def test_predicted_distance_is_the_ray_plane_intersection(mc70, rng):
+    profile = mc70
+    samples = make_samples(profile, make_truth(profile, rng), rng, 5)
+    model = SystemModel.from_profile(profile)
+    x = model.initial_parameters(profile)
+    state = model.state(x, actuators_from_counts(samples.counts, profile.zero, profile.gain), samples.planes)
+    plane = profile.planes[0]
+    for T, d in zip(state.frames[:, -1], state.distances):
+        o = T[:3, :3] @ profile.sensor_origin + T[:3, 3]
+        z = T[:3, :3] @ beam_from_phi(profile.sensor_phi)
+        hit = o + d * z
+        assert np.dot(hit - plane.point, plane.normal) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_layout_names_and_packing():
+    lay = ParameterLayout((2, 3, 4, 5), 2)
+    assert lay.size == 4 + 5 + 6
+    assert lay.names[:5] == ["joint2", "joint3", "joint4", "joint5", "sensor.o_x"]
+    assert lay.names[-1] == "plane2.n_z"
+    x = lay.pack(np.arange(6.0), [7, 8, 9], [10, 11], [[12, 13, 14], [15, 16, 17]])
+    np.testing.assert_array_equal(lay.offsets(x), [0, 1, 2, 3, 4, 0])
+    np.testing.assert_array_equal(lay.n_tildes(x)[1], [15, 16, 17])
