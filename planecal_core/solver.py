@@ -154,12 +154,16 @@ class _Linearization:
 
     @classmethod
     def at(cls, J, r):
-        scale = np.linalg.norm(J, axis=0)
+        normal = J.T @ J
+        scale = np.sqrt(np.diag(normal))
         scale[scale == 0] = 1.0
-        Js = J / scale
-        w, V = np.linalg.eigh(Js.T @ Js)
+        w, V = np.linalg.eigh(normal / np.outer(scale, scale))
         w, V = np.maximum(w[::-1], 0.0), V[:, ::-1]
-        return cls(scale, w, V, V.T @ (Js.T @ r))
+        return cls(scale, w, V, V.T @ ((r @ J) / scale))
+
+    def full_rank(self):
+        """True when no direction comes near the null threshold (no SVD needed)."""
+        return self.eigenvalues[-1] > (CLEARLY_FULL_RANK**2) * self.eigenvalues[0]
 
     @property
     def singular_values(self):
@@ -203,9 +207,6 @@ def find_unidentifiable(J, names, prefer=()):
     """
     free = np.ones(J.shape[1], dtype=bool)
     found = []
-    lin = _Linearization.at(J, np.zeros(len(J)))
-    if lin.eigenvalues[-1] > (CLEARLY_FULL_RANK * lin.eigenvalues[0] ** 0.5) ** 2:
-        return free, found  # far from any null direction: the cheap test settles it
     while free.any():
         idx = np.flatnonzero(free)
         _, _, S, Vt = _scaled_svd(J[:, idx])
@@ -276,7 +277,11 @@ def identify(
             f"(first: sample {bad[0] + 1}); check the profile's plane and sensor against the samples"
         )
     J = model.jacobian(x, state, planes)
-    free, unidentifiable = find_unidentifiable(J, names, prefer=range(model.layout.n_joints))
+    lin = _Linearization.at(J, initial_residuals)
+    free, unidentifiable = np.ones(n_params, dtype=bool), []
+    if not lin.full_rank():
+        free, unidentifiable = find_unidentifiable(J, names, prefer=range(model.layout.n_joints))
+        lin = _Linearization.at(J[:, free], initial_residuals)
     if free.sum() > len(distances):
         raise InputError(f"{len(distances)} samples cannot determine {int(free.sum())} parameters; take more samples")
 
@@ -288,7 +293,6 @@ def identify(
     success = True
     reason = f"stopped after the maximum of {max_iterations} iterations"
     iteration = 0
-    lin = _Linearization.at(J[:, free], r)
     while iteration < max_iterations:
         iteration += 1
         improvement = float(np.mean(np.abs(lin.step())))
