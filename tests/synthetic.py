@@ -109,3 +109,14 @@ def make_samples(profile, truth, rng, n, planes=None, cone_deg=30.0, q_guess=Non
             taken += 1
     n_total = len(distances)
     return SampleSet(np.array(counts), np.array(distances), np.array(plane_idx), np.arange(1, n_total + 1))
+
+
+def write_samples(path, samples):
+    """Write a SampleSet as a text sample file with the plane column."""
+    from planecal_core.samples import format_row, header_line
+
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(header_line())
+        for c, d, k in zip(samples.counts, samples.distances, samples.planes):
+            f.write(format_row(c, d * 1e3, k + 1))
+    return path

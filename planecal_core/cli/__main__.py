@@ -4,4 +4,6 @@ import sys
 
 from . import main
 
-sys.exit(main())
+# Guarded: the motion loop's process is spawned, and spawn imports the parent's main module.
+if __name__ == "__main__":
+    sys.exit(main())

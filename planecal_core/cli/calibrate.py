@@ -9,6 +9,7 @@ from ..calibration import calibrate
 from ..profile import load_profile, save_profile
 from ..report_text import calibration_tables
 from ..samples import load_samples
+from ._args import joint_list, nonneg_float, positive_float, positive_int
 
 
 def add_parser(sub):
@@ -17,45 +18,13 @@ def add_parser(sub):
     p.add_argument("--profile", required=True, help="robot and cell profile (TOML)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     p.add_argument("--save-profile", metavar="OUT.toml", help="write the calibrated profile")
-    p.add_argument("--joints", type=_joint_list, help="1-based joints to calibrate, e.g. 2,3,4,5 (default: profile)")
-    p.add_argument("--max-iterations", type=_positive_int, metavar="N")
-    p.add_argument("--improvement-limit", type=_nonneg_float, metavar="X")
+    p.add_argument("--joints", type=joint_list, help="1-based joints to calibrate, e.g. 2,3,4,5 (default: profile)")
+    p.add_argument("--max-iterations", type=positive_int, metavar="N")
+    p.add_argument("--improvement-limit", type=nonneg_float, metavar="X")
     group = p.add_mutually_exclusive_group()
-    group.add_argument("--outlier-sigma", type=_positive_float, metavar="K")
+    group.add_argument("--outlier-sigma", type=positive_float, metavar="K")
     group.add_argument("--no-outliers", action="store_true", help="leave outlier elimination off")
     p.set_defaults(run=run)
-
-
-def _number(kind, test, what):
-    def parse(text):
-        import argparse
-
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-        if not test(value):
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
-        return value
-
-    return parse
-
-
-_positive_int = _number(int, lambda v: v > 0, "a positive integer")
-_positive_float = _number(float, lambda v: v > 0 and v < float("inf"), "a positive number")
-_nonneg_float = _number(float, lambda v: 0 <= v < float("inf"), "a number >= 0")
-
-
-def _joint_list(text):
-    import argparse
-
-    try:
-        joints = tuple(int(t) for t in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected joint numbers like 2,3,4,5, got {text!r}") from None
-    if not joints or any(j < 1 or j > 6 for j in joints) or len(set(joints)) != len(joints):
-        raise argparse.ArgumentTypeError(f"expected distinct joint numbers from 1 to 6, got {text!r}")
-    return joints
 
 
 def run(args):

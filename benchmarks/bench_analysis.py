@@ -1,0 +1,64 @@
+"""Benchmark: the subset analysis's 400 calibrations (4 sizes x 100 repeats).
+
+Pool: 750 simulated samples on the three-plate MC70 cell. Baseline, in the
+same run on the same subsets: the plain loop a user would write, one
+``calibrate`` per subset from the nominal profile (with outlier
+elimination off, as in the analysis). Prints both times and their ratio,
+and checks that both give the same corrections. Target: under 2 s for the
+400 calibrations on the 2-core machine.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from planecal_core import calibrate, load_profile  # noqa: E402
+from planecal_core.analysis import subset_analysis  # noqa: E402
+from synthetic import make_samples, make_truth  # noqa: E402
+
+SIZES = (30, 50, 100, 150)
+REPEATS = 100
+
+
+def main():
+    profile = load_profile(ROOT / "profiles" / "nachi_mc70_3planes.toml")
+    rng = np.random.default_rng(400)
+    truth = make_truth(profile, rng)
+    pool = make_samples(profile, truth, rng, 750)
+    result = calibrate(profile, pool)
+
+    t0 = time.perf_counter()
+    analysis = subset_analysis(profile, pool, SIZES, REPEATS, np.random.default_rng(1), result=result)
+    ours = time.perf_counter() - t0
+
+    # The same subsets, drawn in the same order, through the plain `calibrate`.
+    draw = np.random.default_rng(1)
+    used = np.flatnonzero(result.used)
+    t0 = time.perf_counter()
+    means = []
+    for size in SIZES:
+        corrections = [calibrate(profile, pool.subset(used[draw.choice(len(used), size, replace=False)]),
+                                 eliminate_outliers=False).corrections for _ in range(REPEATS)]
+        means.append(np.mean(corrections, axis=0))
+    base = time.perf_counter() - t0
+
+    n = len(SIZES) * REPEATS
+    worst = max(np.max(np.abs(r.mean - m) / result.std) for r, m in zip(analysis.rows, means))
+    print(f"subset analysis: {n} calibrations of {', '.join(map(str, SIZES))} samples from a pool of {len(pool)}")
+    print(f"  planecal analyze (warm start) : {ours:7.3f} s  ({ours / n * 1e3:.2f} ms per calibration)")
+    print(f"  plain calibrate loop          : {base:7.3f} s  ({base / n * 1e3:.2f} ms per calibration)")
+    print(f"  speed-up {base / ours:.1f}x; largest difference of the mean corrections {worst:.2e} pool std")
+    ok = ours < 2.0 and worst < 1e-2
+    print("target met" if ok else "TARGET MISSED")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

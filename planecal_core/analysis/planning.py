@@ -1,0 +1,278 @@
+"""Planned poses: choose the N sample poses that determine the offsets best.
+
+Random poses (seed 7.1.2) waste samples on directions the data already
+know. From a large pool of reachable, collision-free candidates (the
+sampling engine's random poses, or an earlier run's), a greedy optimal
+design picks N poses for one or several plates:
+
+* ``"d"``: D-optimal, maximizing ``det(J^T J)`` of all identified
+  parameters (the product of singular values, observability index O1);
+* ``"joints"``: A-optimal on the joint offsets, minimizing the sum of
+  their (scaled) variances; it starts D-optimal until ``J^T J`` is
+  well-posed.
+
+Each greedy step adds the candidate with the largest gain, with the
+inverse of ``J^T J`` kept up to date by Sherman-Morrison. The columns are
+scaled once, by the pool's RMS, so that all parameters weigh alike and the
+criterion is the same for every subset.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..calibration import calibrate
+from ..errors import InputError
+from ..model import SystemModel, actuators_from_counts
+from ..samples import SampleSet, load_samples
+from ..solver import find_unidentifiable
+from .identifiability import DEFAULT_NOISE, identifiability, pose_jacobian
+
+CRITERIA = ("d", "joints")
+#: Ridge on the scaled information matrix while it is still singular.
+RIDGE = 1e-6
+POSE_COLUMNS = ("q1", "q2", "q3", "q4", "q5", "q6", "plane")
+
+
+@dataclass
+class PosePlan:
+    """Poses chosen from a pool of candidates.
+
+    Attributes
+    ----------
+    index : ndarray, shape (n,), int
+        Chosen candidates, in the order they were picked.
+    counts : ndarray, shape (n, 6), int64
+    planes : ndarray, shape (n,), int
+    criterion : str
+    identifiability : Identifiability
+        Of the chosen poses at the nominal parameters.
+    """
+
+    index: np.ndarray
+    counts: np.ndarray
+    planes: np.ndarray
+    criterion: str
+    identifiability: object
+
+    def to_dict(self):
+        return {"criterion": self.criterion, "count": len(self.index), "candidates": self.index.tolist(),
+                "per_plane": np.bincount(self.planes, minlength=len(self.identifiability.plane_counts)).tolist(),
+                "identifiability": self.identifiability.to_dict()}
+
+
+def _scaled_pool(profile, counts, planes, joints):
+    model = SystemModel.from_profile(profile, joints)
+    x = model.initial_parameters(profile)
+    J = pose_jacobian(model, x, actuators_from_counts(counts, profile.zero, profile.gain), planes)
+    free, _ = find_unidentifiable(J, model.layout.names, prefer=range(model.layout.n_joints))
+    J = J[:, free]
+    scale = np.sqrt(np.mean(J**2, axis=0))
+    joint_columns = np.flatnonzero(free[: model.layout.n_joints])
+    return J / scale, joint_columns
+
+
+def plan_poses(profile, counts, planes, n, joints=None, criterion="joints", noise=None):
+    """Choose `n` poses from candidates to maximize the identifiability.
+
+    Parameters
+    ----------
+    profile : Profile
+    counts : ndarray, shape (n_candidates, 6)
+        Reachable, collision-free candidate poses.
+    planes : ndarray, shape (n_candidates,), int
+        0-based plate each candidate measures.
+    n : int
+    joints : sequence of int, optional
+    criterion : {"joints", "d"}
+    noise : float, optional
+        Reading noise for the plan's predicted precision, m.
+
+    Returns
+    -------
+    PosePlan
+    """
+    if criterion not in CRITERIA:
+        raise InputError(f"planning: expected a criterion of {', '.join(CRITERIA)}, got {criterion!r}")
+    counts = np.asarray(counts)
+    planes = np.asarray(planes, dtype=int)
+    if not 0 < n <= len(counts):
+        raise InputError(f"planning: expected between 1 and {len(counts)} poses (the candidates), got {n}")
+    Js, joint_columns = _scaled_pool(profile, counts, planes, joints)
+    m = Js.shape[1]
+    if n <= m:
+        raise InputError(f"planning: {n} poses cannot determine {m} parameters; plan more poses")
+    inverse = np.eye(m) / RIDGE
+    free = np.ones(len(Js), dtype=bool)
+    chosen = []
+    for step in range(n):
+        projected = Js @ inverse  # (n_candidates, m): M^-1 j for every candidate
+        leverage = np.einsum("ij,ij->i", projected, Js)
+        if criterion == "d" or step < 2 * m:
+            gain = leverage  # det(M + j j^T) = det(M) (1 + j^T M^-1 j)
+        else:
+            gain = np.sum(projected[:, joint_columns] ** 2, axis=1) / (1.0 + leverage)
+        gain[~free] = -np.inf
+        best = int(np.argmax(gain))
+        chosen.append(best)
+        free[best] = False
+        u = projected[best]
+        inverse -= np.outer(u, u) / (1.0 + leverage[best])
+    index = np.array(chosen)
+    summary = identifiability(profile, counts[index], planes[index], joints,
+                              noise=DEFAULT_NOISE if noise is None else noise)
+    return PosePlan(index, counts[index], planes[index], criterion, summary)
+
+
+@dataclass
+class DesignComparison:
+    """Planned against random poses for the same N, predicted and simulated.
+
+    Attributes
+    ----------
+    n : int
+    joints : tuple of int
+    predicted_planned, predicted_random : ndarray, shape (n_joints,)
+        Predicted std of the joint offsets, rad (random: RMS over the draws).
+    simulated_planned, simulated_random : ndarray, shape (n_joints,)
+        Spread of the offsets over repeated simulated calibrations, rad.
+    repeats : int
+    """
+
+    n: int
+    joints: tuple
+    predicted_planned: np.ndarray
+    predicted_random: np.ndarray
+    simulated_planned: np.ndarray
+    simulated_random: np.ndarray
+    repeats: int
+
+    def to_dict(self):
+        def mrad(a):
+            return (np.asarray(a) * 1e3).tolist()
+
+        return {"n": self.n, "joints": list(self.joints), "repeats": self.repeats,
+                "predicted_planned_mrad": mrad(self.predicted_planned),
+                "predicted_random_mrad": mrad(self.predicted_random),
+                "simulated_planned_mrad": mrad(self.simulated_planned),
+                "simulated_random_mrad": mrad(self.simulated_random)}
+
+    def lines(self):
+        out = [f"{self.n} poses, std of the joint offsets in mrad ({self.repeats} simulated calibrations each):",
+               f"{'joint':<7}{'pred. planned':>15}{'pred. random':>14}{'sim. planned':>14}{'sim. random':>13}"]
+        for i, j in enumerate(self.joints):
+            out.append(f"q{j:<6}{self.predicted_planned[i] * 1e3:>15.4f}{self.predicted_random[i] * 1e3:>14.4f}"
+                       f"{self.simulated_planned[i] * 1e3:>14.4f}{self.simulated_random[i] * 1e3:>13.4f}")
+        return out
+
+
+def simulated_spread(profile, truth, counts, planes, draw, repeats, rng, laser_noise, joints=None):
+    """Spread of the joint offsets over repeated calibrations on a simulated cell.
+
+    Parameters
+    ----------
+    truth : GroundTruth
+    counts : ndarray, shape (n_candidates, 6)
+    planes : ndarray, shape (n_candidates,)
+    draw : callable() -> ndarray of int
+        The candidates to sample in one repeat (fixed for a plan).
+    repeats : int
+    rng : numpy.random.Generator
+    laser_noise : float
+        m.
+
+    Returns
+    -------
+    ndarray, shape (n_joints,)
+        rad.
+    """
+    offsets = []
+    for _ in range(repeats):
+        index = draw()
+        d = truth.distances(profile, counts[index], planes[index], rng, laser_noise)
+        samples = SampleSet(counts[index], d, planes[index], np.arange(1, len(index) + 1))
+        result = calibrate(profile, samples, joints, eliminate_outliers=False)
+        if result.success:
+            offsets.append(result.corrections[: len(result.joints)])
+    if len(offsets) < 2:
+        raise InputError("simulated calibrations failed; check the candidates against the profile")
+    return np.std(offsets, axis=0, ddof=1)
+
+
+def compare_designs(profile, truth, counts, planes, n, repeats=30, rng=None, laser_noise=2e-6, joints=None,
+                    criterion="joints"):
+    """Planned against random poses on a simulated cell (the gain of planning).
+
+    Returns
+    -------
+    DesignComparison
+    """
+    rng = np.random.default_rng(0) if rng is None else rng
+    plan = plan_poses(profile, counts, planes, n, joints, criterion, noise=laser_noise)
+    n_joints = len(plan.identifiability.joints)
+
+    def random_draw():
+        return rng.choice(len(counts), n, replace=False)
+
+    random_std = [[p.std_rad or np.nan for p in identifiability(
+        profile, counts[i], planes[i], joints, noise=laser_noise).joints] for i in
+        (random_draw() for _ in range(repeats))]
+    return DesignComparison(
+        n=n, joints=tuple(p.joint for p in plan.identifiability.joints),
+        predicted_planned=np.array([p.std_rad or np.nan for p in plan.identifiability.joints]),
+        predicted_random=np.sqrt(np.nanmean(np.array(random_std).reshape(-1, n_joints) ** 2, axis=0)),
+        simulated_planned=simulated_spread(profile, truth, counts, planes, lambda: plan.index, repeats, rng,
+                                           laser_noise, joints),
+        simulated_random=simulated_spread(profile, truth, counts, planes, random_draw, repeats, rng,
+                                          laser_noise, joints),
+        repeats=repeats,
+    )
+
+
+def load_candidates(path, profile):
+    """Candidate poses from a sample file (readings ignored) or a pose file.
+
+    A pose file has the header ``q1 q2 q3 q4 q5 q6 plane`` (see `save_poses`).
+
+    Returns
+    -------
+    counts : ndarray, shape (n, 6), int64
+    planes : ndarray, shape (n,), int
+        0-based.
+    """
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read candidates: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text file") from None
+    content = [(i + 1, line.split()) for i, line in enumerate(lines) if line.strip() and not line.startswith("#")]
+    if not content or [f.lower() for f in content[0][1]] != list(POSE_COLUMNS):
+        samples = load_samples(path, profile)
+        return samples.counts, samples.planes
+    counts, planes = [], []
+    for lineno, fields in content[1:]:
+        try:
+            values = [int(f) for f in fields]
+        except ValueError:
+            values = []
+        if len(values) != 7 or not 1 <= values[6] <= len(profile.planes):
+            raise InputError(f"{path}:{lineno}: expected six integer counts and a plane number from 1 to "
+                             f"{len(profile.planes)}, got {' '.join(fields)!r}")
+        counts.append(values[:6])
+        planes.append(values[6] - 1)
+    return np.array(counts, dtype=np.int64).reshape(-1, 6), np.array(planes, dtype=int)
+
+
+def save_poses(path, counts, planes, comments=()):
+    """Write poses for a sampling run: header ``q1 .. q6 plane``, planes 1-based."""
+    text = "\t".join(POSE_COLUMNS) + "\n" + "".join(f"# {c}\n" for c in comments)
+    text += "".join("\t".join(str(int(c)) for c in row) + f"\t{k + 1}\n" for row, k in zip(counts, planes))
+    try:
+        Path(path).write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot write poses: {exc.strerror or exc}") from None

@@ -1,0 +1,62 @@
+"""``planecal emulate rt laser``: a simulated cell behind the real protocols.
+
+Serves the RT system's UDP protocol on loopback and the Omron ZS serial
+protocol on a pseudo-terminal, both backed by one simulated cell, until
+Ctrl-C. The real drivers connect to them as to the real cell.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+
+from ..errors import InputError
+from ..hal.motion_process import raise_priority
+from ..profile import load_profile
+from ..sim import LaserEmulator, RtEmulator, SimCell, make_truth
+
+
+def add_parser(sub):
+    p = sub.add_parser("emulate", help="serve a simulated cell over UDP (rt) and a pty (laser)")
+    p.add_argument("devices", nargs="+", choices=("rt", "laser"), help="what to serve: rt, laser or both")
+    p.add_argument("--profile", required=True, help="robot and cell profile (TOML)")
+    p.add_argument("--seed", type=int, default=0, help="seeds the hidden truth and the noise")
+    p.add_argument("--rt-port", type=int, default=5555, help="UDP port of the RT system (0: any free one)")
+    p.add_argument("--reply-port", type=int, default=None,
+                   help="answer to this port (the real RT system answers to 5556) instead of the sender's")
+    p.add_argument("--truth", metavar="TRUTH.json", help="write the hidden truth here")
+    p.set_defaults(run=run)
+
+
+def run(args):
+    profile = load_profile(args.profile)
+    truth = make_truth(profile, args.seed)
+    if args.truth:
+        truth.write_json(args.truth)
+    cell = SimCell(profile, truth=truth, seed=args.seed)
+    # It stands in for a real-time system: a starved emulator would look like a silent RT system.
+    raise_priority()
+    servers = []
+    try:
+        if "rt" in args.devices:
+            try:
+                rt = RtEmulator(cell, port=args.rt_port, reply_port=args.reply_port).start()
+            except OSError as exc:
+                raise InputError(f"--rt-port {args.rt_port}: cannot listen: {exc.strerror or exc}") from None
+            servers.append(rt)
+            print(f"rt: udp://127.0.0.1:{rt.port}", flush=True)
+        if "laser" in args.devices:
+            laser = LaserEmulator(cell).start()
+            servers.append(laser)
+            print(f"laser: {laser.path}", flush=True)
+        print("emulating until Ctrl-C", flush=True)
+        done = threading.Event()
+        signal.signal(signal.SIGTERM, lambda *_: done.set())
+        try:
+            done.wait()
+        except KeyboardInterrupt:
+            pass
+        return 0
+    finally:
+        for server in servers:
+            server.close()

@@ -1,0 +1,70 @@
+"""``planecal plan``: choose the sample poses from a pool of candidates."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+from ..analysis.planning import CRITERIA, compare_designs, load_candidates, plan_poses, save_poses
+from ..analysis.truth import check_truth, load_truth
+from ..profile import load_profile
+from .analyze import _nonneg_int
+from ._args import joint_list, number, positive_int
+
+
+_noise_mm = number(float, lambda v: 0 < v < 10, "a reading noise in mm between 0 and 10")
+
+
+def add_parser(sub):
+    p = sub.add_parser("plan", help="choose N sample poses from candidates to determine the offsets best")
+    p.add_argument("candidates", help="candidate poses: a sample file or a pose file (q1..q6 plane)")
+    p.add_argument("--profile", required=True, help="robot and cell profile (TOML)")
+    p.add_argument("--count", type=positive_int, required=True, metavar="N", help="poses to choose")
+    p.add_argument("--out", metavar="POSES.txt", help="write the chosen poses (q1..q6 plane)")
+    p.add_argument("--criterion", choices=CRITERIA, default="joints",
+                   help="joints: smallest joint offset variance (default); d: D-optimal on all parameters")
+    p.add_argument("--noise-mm", type=_noise_mm, default=0.01, metavar="MM",
+                   help="reading noise for the predicted precision (default 0.01)")
+    p.add_argument("--joints", type=joint_list, help="1-based joints to calibrate (default: profile)")
+    p.add_argument("--compare", metavar="TRUTH.json",
+                   help="simulated cell's truth: compare planned and random poses by simulated calibrations")
+    p.add_argument("--repeats", type=positive_int, default=30, help="simulated calibrations for --compare")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="random seed of --compare (default 0)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(run=run)
+
+
+def run(args):
+    profile = load_profile(args.profile)
+    counts, planes = load_candidates(args.candidates, profile)
+    truth = None
+    if args.compare:
+        truth = load_truth(args.compare)
+        check_truth(truth, profile, args.compare)
+    plan = plan_poses(profile, counts, planes, args.count, args.joints, args.criterion, noise=args.noise_mm * 1e-3)
+    if args.out:
+        save_poses(args.out, plan.counts, plan.planes,
+                   comments=[f"{args.count} poses planned ({args.criterion}) from {args.candidates}"])
+    comparison = None
+    if truth is not None:
+        comparison = compare_designs(profile, truth, counts, planes, args.count, args.repeats,
+                                     np.random.default_rng(args.seed), args.noise_mm * 1e-3, args.joints,
+                                     args.criterion)
+    if args.json:
+        data = plan.to_dict()
+        data["comparison"] = None if comparison is None else comparison.to_dict()
+        json.dump(data, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+        return 0
+    per_plane = np.bincount(plan.planes, minlength=len(profile.planes))
+    print(f"{args.count} of {len(counts)} candidates chosen ({args.criterion}); per plane "
+          f"{', '.join(map(str, per_plane))}")
+    print("\n".join(plan.identifiability.summary_lines()))
+    if comparison is not None:
+        print()
+        print("\n".join(comparison.lines()))
+    if args.out:
+        print(f"\nposes written to {args.out}")
+    return 0

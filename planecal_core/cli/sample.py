@@ -1,0 +1,173 @@
+"""``planecal sample``: drive the cell to random poses and record each reading.
+
+The robot first goes to the calibration position, then to N random poses
+on each chosen plate; every sample is on disk as soon as it is taken.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+
+from ..errors import InputError
+from ..hal import open_cell
+from ..hal.rt_protocol import RT_PORT
+from ..profile import load_profile
+from ..samples import load_samples
+from ..sampling import measure_distance_bias, parse_planes, plan_for_cell, run_plan
+
+SAFETY = ("The robot moves now. The teach pendant's enabling switch is the safety device, not this program: "
+          "release it to stop. Ctrl-C stops the path within one cycle.")
+
+
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _distance(text):
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a distance in mm (0 for random), got {text!r}")
+    return value
+
+
+def add_pose_options(p):
+    p.add_argument("--count", required=True, type=_positive_int, help="samples per plane")
+    p.add_argument("--fixed-distance", type=_distance, default=0.0, metavar="MM",
+                   help="measure at this distance (default 0: random in the sensor's range)")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--random-orientation", dest="random_orientation", action="store_true", default=True,
+                       help="beam within the profile's cone about the plate normal (default)")
+    group.add_argument("--perpendicular", dest="random_orientation", action="store_false",
+                       help="beam always perpendicular to the plate")
+    p.add_argument("--planes", default="all", help="planes visited in turn: all or e.g. 1,2")
+
+
+def add_parser(sub):
+    p = sub.add_parser("sample", help="sample the cell: random poses and their laser readings")
+    p.add_argument("--profile", required=True, help="robot and cell profile (TOML)")
+    add_pose_options(p)
+    p.add_argument("--out", required=True, metavar="FILE", help="sample file (text, or .csv)")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted file up to --count per plane")
+    p.add_argument("--seed", type=int, default=None, help="seed of the random poses")
+    device = p.add_mutually_exclusive_group()
+    device.add_argument("--sim", nargs="?", const=0, type=int, metavar="SEED",
+                        help="the simulated cell (default when --rt is not given)")
+    device.add_argument("--rt", metavar="HOST[:PORT]", help=f"the RT system (port {RT_PORT} by default)")
+    p.add_argument("--local-port", type=int, default=None, metavar="P", help="the PC's UDP port (5556)")
+    p.add_argument("--laser", metavar="DEVICE", help="laser serial port, e.g. /dev/ttyUSB0 or serial:///dev/pts/3")
+    p.add_argument("--baud", type=_positive_int, default=None, help="laser baud rate (115200)")
+    p.add_argument("--cycle-ms", type=float, default=10.0, help=argparse.SUPPRESS)
+    p.set_defaults(run=run)
+
+
+def progress_printer(label, width=30):
+    """A callable (done, total, extra="") drawing a one-line progress bar on a terminal (stderr)."""
+
+    def show(done, total, extra=""):
+        stream = sys.stderr
+        if not stream.isatty():
+            return
+        filled = int(width * done / total) if total else width
+        stream.write(f"\r{label} [{'#' * filled}{'.' * (width - filled)}] {done}/{total} {extra}\033[K")
+        stream.flush()
+
+    return show
+
+
+def _devices(args, profile):
+    conn = profile.section("connection")
+    if args.rt is None:
+        if args.laser or args.local_port is not None or args.baud:
+            raise InputError("--laser, --local-port and --baud need --rt HOST[:PORT]")
+        return f"sim:{args.sim or 0}", None
+    if args.cycle_ms != 10.0:
+        raise InputError("--cycle-ms: only the simulated cell may run a cycle other than 10 ms")
+    host, _, port = args.rt.partition(":")
+    port = port or str(conn["rt_port"])
+    local = conn["local_port"] if args.local_port is None else args.local_port
+    laser = args.laser or conn["laser_port"]
+    if not laser:
+        raise InputError("--laser: which serial port is the laser on? (or set connection.laser_port in the profile)")
+    baud = args.baud or conn["laser_baud"]
+    if not laser.startswith(("serial://", "sim")) and "://" not in laser:
+        laser = f"serial://{laser}"
+    if laser.startswith("serial://") and "baud=" not in laser:
+        laser += f"{'&' if '?' in laser else '?'}baud={baud}"
+    return f"udp://{host}:{port}?local_port={local}", laser
+
+
+def _done_before(path, profile):
+    if not os.path.exists(path) or os.path.getsize(path) == 0:
+        return 0
+    existing = load_samples(path, profile)
+    return len(existing) + existing.bad_reads
+
+
+def _run_with_progress(run, label):
+    show = progress_printer(label)
+    while not run.join(0.1):
+        s = run.snapshot()
+        laser = "out of range" if s.laser_mm is None else f"{s.laser_mm:.3f} mm"
+        show(s.done, s.total, f"ETA {s.eta_s:.0f} s, laser {laser}, bad reads {s.bad_reads}")
+    s = run.snapshot()
+    show(s.done, s.total, "")
+    if sys.stderr.isatty():
+        sys.stderr.write("\n")
+    return s
+
+
+def run(args):
+    profile = load_profile(args.profile)
+    planes = parse_planes(args.planes, len(profile.planes))
+    skip = _done_before(args.out, profile) if args.resume else 0
+    if not args.resume and os.path.exists(args.out) and os.path.getsize(args.out) > 0:
+        raise InputError(f"{args.out}: file exists (use --resume to continue it, or choose another name)")
+    if skip >= args.count * len(planes):
+        print(f"{args.out}: already holds {skip} samples; nothing to do", file=sys.stderr)
+        return 0
+    robot, laser = _devices(args, profile)
+    cell = open_cell(profile, robot, laser, period=args.cycle_ms / 1e3)
+    # SIGTERM ends the run as Ctrl-C does: motion stopped, samples kept.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    run = None
+    try:
+        move = plan_for_cell(cell, "calibration")
+        print(SAFETY, file=sys.stderr)
+        run = run_plan(cell, move)
+        s = _run_with_progress(run, "to calibration position")
+        if s.fault:
+            raise cell.fault or InputError(s.fault)
+        bias = measure_distance_bias(cell)
+        plan = plan_for_cell(cell, "samples", args.count, args.fixed_distance, args.random_orientation, planes,
+                             args.seed, skip=skip, distance_bias_mm=bias)
+        print(f"{len(plan)} poses, {plan.via_points} messages, about {plan.duration_s:.0f} s "
+              f"(readings {bias:+.1f} mm off the nominal model at the calibration position)", file=sys.stderr)
+        run = run_plan(cell, plan, args.out, resume=args.resume or skip > 0,
+                       comments=[f"planecal sample, profile {profile.path}, robot {robot}"])
+        s = _run_with_progress(run, "sampling")
+        print(f"{s.samples} samples and {s.bad_reads} bad reads written to {args.out}; "
+              f"{plan.rejected} poses rejected by the collision check", file=sys.stderr)
+        if s.fault:
+            raise cell.fault or InputError(s.fault)
+        return 0
+    except KeyboardInterrupt:
+        if run is not None:
+            run.stop()
+            run.join(1.0)
+        print(f"\ninterrupted: motion stopped; samples so far are in {args.out} (continue with --resume)",
+              file=sys.stderr)
+        return 130
+    finally:
+        cell.close()

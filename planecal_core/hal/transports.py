@@ -1,0 +1,122 @@
+"""Transports: move bytes to and from a device, nothing more.
+
+`UdpTransport` is a bound UDP socket with one remote peer (the RT system);
+`SerialTransport` a pyserial port (the laser controller), opened with
+``serial.serial_for_url`` so pyserial's URL handlers (``loop://``,
+``socket://``, ``rfc2217://``) work too.
+"""
+
+from __future__ import annotations
+
+import select
+import socket
+
+import serial
+
+from ..errors import DeviceError
+
+
+class UdpTransport:
+    """A UDP socket bound to a local port, exchanging datagrams with one peer.
+
+    Parameters
+    ----------
+    host : str
+        The peer's host name or address.
+    port : int
+        The peer's port.
+    local_port : int
+        Port to receive on; 0 picks a free one.
+    local_host : str
+        Address to bind; "" for every interface.
+    """
+
+    def __init__(self, host, port, local_port=0, local_host=""):
+        try:
+            infos = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
+        except OSError as exc:
+            raise DeviceError(f"udp://{host}:{port}: cannot resolve {host!r}: {exc}") from None
+        self.remote = infos[0][4]
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind((local_host, local_port))
+        except OSError as exc:
+            self.sock.close()
+            raise DeviceError(f"udp: cannot listen on local port {local_port}: {exc.strerror or exc}") from None
+        self.sock.setblocking(False)
+
+    @property
+    def local_port(self):
+        return self.sock.getsockname()[1]
+
+    @property
+    def is_loopback(self):
+        return self.remote[0].startswith("127.")
+
+    def send(self, data):
+        try:
+            self.sock.sendto(data, self.remote)
+        except OSError as exc:
+            # A refused port (ICMP) or a downed interface: the RT system is gone.
+            raise DeviceError(f"udp://{self.remote[0]}:{self.remote[1]}: cannot send: {exc.strerror or exc}") from None
+
+    def receive(self, timeout):
+        """One datagram from the peer, or None when none arrives within `timeout` s."""
+        while True:
+            try:
+                data, sender = self.sock.recvfrom(4096)
+            except BlockingIOError:
+                if timeout <= 0 or not select.select([self.sock], [], [], timeout)[0]:
+                    return None
+                timeout = 0
+                continue
+            except ConnectionRefusedError:
+                continue
+            if sender[0] == self.remote[0]:
+                return data
+
+    def close(self):
+        self.sock.close()
+
+
+class SerialTransport:
+    """A serial port, 8N1 by default.
+
+    Parameters
+    ----------
+    url : str
+        A device path (``/dev/ttyUSB0``, ``COM3``) or a pyserial URL.
+    baudrate : int
+    timeout : float
+        Read timeout, s.
+    """
+
+    def __init__(self, url, baudrate=115200, timeout=0.1, bytesize=8, parity="N", stopbits=1):
+        self.url = url
+        try:
+            self.port = serial.serial_for_url(url, baudrate=baudrate, bytesize=bytesize, parity=parity,
+                                              stopbits=stopbits, timeout=timeout, write_timeout=timeout)
+        except (serial.SerialException, ValueError) as exc:
+            raise DeviceError(f"{url}: cannot open serial port: {exc}") from None
+
+    def write(self, data):
+        try:
+            self.port.write(data)
+        except serial.SerialException as exc:
+            raise DeviceError(f"{self.url}: cannot write: {exc}") from None
+
+    def read_until(self, terminator, size):
+        """Bytes up to and including `terminator`, at most `size`; fewer on timeout."""
+        try:
+            return self.port.read_until(terminator, size)
+        except serial.SerialException as exc:
+            raise DeviceError(f"{self.url}: cannot read: {exc}") from None
+
+    def discard_input(self):
+        try:
+            self.port.reset_input_buffer()
+        except serial.SerialException as exc:
+            raise DeviceError(f"{self.url}: {exc}") from None
+
+    def close(self):
+        self.port.close()

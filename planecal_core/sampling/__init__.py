@@ -1,0 +1,102 @@
+"""Sampling: plans of moves and random poses, and running them on a cell.
+
+The API the TUI codes against (no domain logic of its own needed)::
+
+    from planecal_core.hal import open_cell
+    from planecal_core.sampling import measure_distance_bias, parse_planes, plan_for_cell, run_plan
+
+    # 1. open a cell: simulated or real (the profile's [connection] has defaults)
+    cell = open_cell(profile, robot="sim:7")
+    cell = open_cell(profile, robot="udp://192.168.0.2:5555?local_port=5556",
+                     laser="serial:///dev/ttyUSB0?baud=115200")
+    # 2. the laser read test
+    cell.read_laser()                       # mm, or None when out of range
+    cell.status()                           # CellStatus: counts, joints, laser, connection, fault
+    # 3. a path: "home", "calibration" or "samples" (after the calibration
+    #    move, measure_distance_bias(cell) keeps a mis-mounted sensor in range;
+    #    planning and that stable read block for ~1 s: call them from a worker)
+    plan = plan_for_cell(cell, "samples", count=30, fixed_distance_mm=0.0,
+                         random_orientation=True, planes=parse_planes("all", 1),
+                         distance_bias_mm=measure_distance_bias(cell))
+    plan.via_points, plan.duration_s, plan.rejected   # messages, seconds, collided poses
+    # 4. run it in the hardware layer's threads, samples appended as they come
+    run = run_plan(cell, plan, out="samples.txt")   # resume=True continues a file
+    run.snapshot()      # RunSnapshot: reference/current counts, joints (rad),
+                        # laser_mm, connection, done/total, eta_s, samples,
+                        # bad_reads, fault, finished  -- poll at ~10 Hz
+    run.events.get_nowait()   # RunEvent("sample", row=SampleRow) | ("fault", message) | ("done")
+    run.stop()          # freezes the commanded delta within one 10 ms cycle
+    cell.close()        # stops any motion, closes both devices
+
+Losing a device stops the motion: the motion loop holds the last delta, the
+run ends with the fault's message and every sample so far is on disk.
+The software is not the safety device: the teach pendant's enabling switch
+is (seed 7.3.1); the robot moves only while it is held.
+
+Without the real-time loop: `simulate_samples` (``planecal simulate``).
+"""
+
+from .laser_read import LaserRead, stable_read
+from .planner import (KINDS, Plan, PlanTarget, calibration_joints, distance_bias_mm, parse_planes, plan_path,
+                      predicted_distance_mm)
+from .runner import RunEvent, RunSnapshot, SampleRow, SamplingRun, run_plan
+from .simulate import SimulationResult, simulate_samples
+from .steps import DWELL_CYCLES, step_rows, via_point_count, with_dwell
+
+
+def measure_distance_bias(cell, plane=0):
+    """Stable read at the robot's pose minus the nominal distance there, mm (0 when out of range).
+
+    Take it at the calibration position and pass it to `plan_for_cell`.
+    """
+    s = cell.profile.section("sampling")
+    read = stable_read(cell.read_laser, cell.motion.period, s["buffer_size"], s["stable_spread_mm"],
+                       s["max_out_of_range"])
+    return distance_bias_mm(cell.profile, cell.motion.status.current, read.distance_mm, plane)
+
+
+def plan_for_cell(cell, kind, count=0, fixed_distance_mm=0.0, random_orientation=True, planes=None, seed=None,
+                  skip=0, distance_bias_mm=0.0):
+    """`plan_path` from where `cell`'s robot is now.
+
+    Raises
+    ------
+    DeviceError
+        When the cell has not answered yet or has faulted.
+    """
+    from ..errors import DeviceError
+
+    if cell.fault is not None:
+        raise cell.fault
+    status = cell.motion.status
+    if status is None:
+        raise DeviceError("robot: no encoder reading yet")
+    return plan_path(cell.profile, status.reference, cell.motion.delta, kind, count, fixed_distance_mm,
+                     random_orientation, planes, seed, cell.motion.period, skip, distance_bias_mm)
+
+
+__all__ = [
+    "DWELL_CYCLES",
+    "KINDS",
+    "LaserRead",
+    "Plan",
+    "PlanTarget",
+    "RunEvent",
+    "RunSnapshot",
+    "SampleRow",
+    "SamplingRun",
+    "SimulationResult",
+    "calibration_joints",
+    "distance_bias_mm",
+    "measure_distance_bias",
+    "parse_planes",
+    "plan_for_cell",
+    "plan_path",
+    "predicted_distance_mm",
+    "run_plan",
+    "simulate_samples",
+    "stable_read",
+    "step_rows",
+    "via_point_count",
+    "with_dwell",
+]

@@ -1,0 +1,294 @@
+"""Plans: the path matrix of a move or a sampling run (seed 7.1.2).
+
+`plan_path` turns a kind of move (home, the calibration position, or N random
+samples on each chosen plane) into targets and their step-generator paths,
+each ending in the dwell. Every sample pose is checked for collisions along
+its whole path from the previous pose; a pose that fails is replaced and
+counted in `Plan.rejected`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..encoder import counts_from_joints, joints_from_counts
+from ..errors import InputError
+from ..hal.motion import CYCLE
+from .collision import CollisionModel
+from .poses import PoseGenerator
+from .steps import step_rows, via_point_count, with_dwell
+
+KINDS = ("home", "calibration", "samples")
+#: Attempts per wanted sample before a plan gives up.
+ATTEMPTS_PER_SAMPLE = 60
+
+
+@dataclass
+class PlanTarget:
+    """One pose of a plan.
+
+    Attributes
+    ----------
+    counts : ndarray, shape (6,), int64
+        Encoder counts to reach.
+    delta : ndarray, shape (6,), int64
+        ``counts - reference``.
+    joints : ndarray, shape (6,)
+        Nominal joint angles, rad.
+    plane : int or None
+        0-based plane of a sample; None for a move without a reading.
+    distance_mm : float or None
+        The planned distance.
+    """
+
+    counts: np.ndarray
+    delta: np.ndarray
+    joints: np.ndarray
+    plane: int | None = None
+    distance_mm: float | None = None
+
+
+@dataclass
+class Plan:
+    """A path ready to run.
+
+    Attributes
+    ----------
+    kind : str
+        ``"home"``, ``"calibration"`` or ``"samples"``.
+    reference : ndarray, shape (6,), int64
+        The RT reference the deltas are relative to.
+    start_delta : ndarray, shape (6,), int64
+        The delta the robot must be at when the plan starts.
+    targets : list of PlanTarget
+    segments : list of ndarray, shape (n_rows, 6), int64
+        One path per target: the via points, then the dwell.
+    rejected : int
+        Poses replaced because their path collided.
+    unreachable : int
+        Poses replaced because inverse kinematics found no joints within the limits.
+    period : float
+        Cycle, s.
+    read_s : float
+        Estimated time of one stable laser read, s.
+    """
+
+    kind: str
+    reference: np.ndarray
+    start_delta: np.ndarray
+    targets: list
+    segments: list
+    rejected: int = 0
+    unreachable: int = 0
+    period: float = CYCLE
+    read_s: float = 1.0
+    collision_messages: list = field(default_factory=list)
+
+    @property
+    def reads_laser(self):
+        return self.kind == "samples"
+
+    @property
+    def via_points(self):
+        """Messages of the whole path, dwells included."""
+        return int(sum(len(s) for s in self.segments))
+
+    @property
+    def duration_s(self):
+        """Estimated duration, s."""
+        return self.via_points * self.period + (len(self.targets) * self.read_s if self.reads_laser else 0.0)
+
+    def __len__(self):
+        return len(self.targets)
+
+
+def calibration_joints(profile, rng=None):
+    """The calibration position, rad: the profile's, or looking straight at plate 1.
+
+    Returns
+    -------
+    ndarray, shape (6,)
+    """
+    settings = profile.section("sampling")
+    if settings["calibration_position_deg"] is not None:
+        return np.radians(settings["calibration_position_deg"])
+    poses = PoseGenerator(profile, rng or np.random.default_rng(0), 0.0)
+    q = poses.view_pose(0, [np.zeros(6), np.array([0.8, 0.3, 0.3, 0.0, -0.8, 0.0])])
+    if q is None:
+        raise InputError(f"{profile.path or profile.name}: sampling.calibration_position_deg: missing, and no "
+                         "pose looking at plane 1 was found; set it in the profile")
+    return q
+
+
+def _counts(profile, q):
+    return np.rint(counts_from_joints(q, profile.zero, profile.gain, profile.coupling)).astype(np.int64)
+
+
+def _joints(profile, counts):
+    return joints_from_counts(counts, profile.zero, profile.gain, profile.coupling)
+
+
+def parse_planes(text, n_planes):
+    """0-based plane indices of ``all`` or ``1,2`` (CLI and TUI input).
+
+    Raises
+    ------
+    InputError
+    """
+    if text in (None, "", "all"):
+        return list(range(n_planes))
+    try:
+        planes = [int(t) for t in str(text).split(",")]
+    except ValueError:
+        planes = []
+    if not planes or any(not 1 <= k <= n_planes for k in planes) or len(set(planes)) != len(planes):
+        raise InputError(f"planes: expected 'all' or distinct plane numbers from 1 to {n_planes}, got {text!r}")
+    return [k - 1 for k in planes]
+
+
+def predicted_distance_mm(profile, counts, plane=0):
+    """The nominal model's distance at `counts` (seed eq. 6.14), mm, or None when the beam misses.
+
+    Parameters
+    ----------
+    counts : array-like, shape (6,), int
+    """
+    from ..model import SystemModel, actuators_from_counts
+
+    model = SystemModel.from_profile(profile)
+    x = model.initial_parameters(profile)
+    d = model.distances(x, actuators_from_counts(np.asarray(counts)[None, :], profile.zero, profile.gain),
+                        np.array([plane]))[0]
+    return float(d * 1e3) if np.isfinite(d) and d > 0 else None
+
+
+def distance_bias_mm(profile, counts, measured_mm, plane=0):
+    """Measured minus nominal distance at one pose, mm; 0 when either is unknown.
+
+    A cell whose sensor mount or plate is off by millimetres reads every
+    distance off by about as much; planning with this bias keeps the
+    readings in the sensor's range.
+    """
+    predicted = predicted_distance_mm(profile, counts, plane)
+    return 0.0 if measured_mm is None or predicted is None else float(measured_mm - predicted)
+
+
+def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, random_orientation=True,
+              planes=None, seed=None, period=CYCLE, skip=0, distance_bias_mm=0.0):
+    """Plan a move or a sampling run from where the robot is.
+
+    Parameters
+    ----------
+    profile : Profile
+    reference : array-like, shape (6,), int
+        The RT reference counts.
+    delta : array-like, shape (6,), int
+        The delta being sent now.
+    kind : str
+        ``"home"`` (the zero reference), ``"calibration"`` or ``"samples"``.
+    count : int
+        Samples per plane.
+    fixed_distance_mm : float
+        0 for random distances.
+    random_orientation : bool
+        False keeps the beam perpendicular to the plate.
+    planes : list of int, optional
+        0-based planes visited in turn (default all).
+    seed : int or None
+    period : float
+        Cycle for the duration estimate, s.
+    skip : int
+        Samples already taken (a resumed file): the first `skip` of the
+        sequence plane by plane are left out.
+    distance_bias_mm : float
+        Measured minus nominal distance (`distance_bias_mm`): poses are
+        placed so that the readings, not the nominal distances, fall where
+        wanted.
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    InputError
+        Bad arguments, a move whose path collides, or too few poses found.
+    """
+    if kind not in KINDS:
+        raise InputError(f"path kind: expected one of {', '.join(KINDS)}, got {kind!r}")
+    reference = np.asarray(reference, dtype=np.int64)
+    start = np.asarray(delta, dtype=np.int64)
+    settings = profile.section("sampling")
+    dwell = settings["dwell_cycles"]
+    rng = np.random.default_rng(seed)
+    collisions = CollisionModel(profile)
+    q_now = _joints(profile, reference + start)
+    plan = Plan(kind, reference, start, [], [], period=period,
+                read_s=settings["buffer_size"] * period + dwell * period)
+
+    def add(q, plane=None, distance_mm=None):
+        counts = _counts(profile, q)
+        target = PlanTarget(counts, counts - reference, q, plane, distance_mm)
+        previous = plan.targets[-1].delta if plan.targets else start
+        plan.targets.append(target)
+        plan.segments.append(with_dwell(step_rows(previous, target.delta), target.delta, dwell))
+
+    if kind in ("home", "calibration"):
+        q = np.zeros(6) if kind == "home" else calibration_joints(profile, rng)
+        if kind == "home":
+            counts = np.rint(profile.zero).astype(np.int64)
+            q = _joints(profile, counts)
+        hit = collisions.path_collision(q_now, q)
+        if hit:
+            raise InputError(f"the path to the {kind} position collides ({hit}); jog the robot clear first")
+        add(q)
+        return plan
+
+    if count < 1:
+        raise InputError(f"count: expected a positive number of samples, got {count}")
+    lo, hi = profile.sensor_range * 1e3
+    if fixed_distance_mm and not lo <= fixed_distance_mm <= hi:
+        raise InputError(f"fixed distance: expected 0 (random) or {lo:g} to {hi:g} mm, got {fixed_distance_mm:g}")
+    planes = list(range(len(profile.planes))) if planes is None else list(planes)
+    cone = settings["cone_deg"] if random_orientation else 0.0
+    poses = PoseGenerator(profile, rng, cone, fixed_distance_mm)
+    sequence = [k for k in planes for _ in range(count)][skip:]
+    try:
+        home_seed = [calibration_joints(profile, rng)]
+    except InputError:
+        home_seed = []
+    view = {}
+    q_prev = q_now
+    for k in sequence:
+        if k not in view:
+            view[k] = poses.view_pose(k, [q_prev] + home_seed)
+            if view[k] is None:
+                raise InputError(f"plane {k + 1}: no pose looking at the plate was found within the joint limits")
+        for _ in range(ATTEMPTS_PER_SAMPLE):
+            target = poses.random_target(k)
+            target = replace(target, distance=target.distance - distance_bias_mm * 1e-3)
+            q = poses.solve(target, q_prev)
+            if q is None:
+                q = poses.solve(target, view[k])
+            if q is None:
+                plan.unreachable += 1
+                continue
+            hit = collisions.path_collision(q_prev, q) or collisions.collisions(q)[0]
+            if hit:
+                plan.rejected += 1
+                plan.collision_messages.append(hit)
+                continue
+            add(q, k, target.distance * 1e3 + distance_bias_mm)
+            q_prev = q
+            break
+        else:
+            raise InputError(f"plane {k + 1}: no collision-free pose found in {ATTEMPTS_PER_SAMPLE} attempts "
+                             f"({plan.rejected} collided, {plan.unreachable} unreachable); check the plate, "
+                             "the boxes and the calibration position in the profile")
+    return plan
+
+
+__all__ = ["KINDS", "Plan", "PlanTarget", "calibration_joints", "distance_bias_mm", "parse_planes", "plan_path",
+           "predicted_distance_mm", "via_point_count"]

@@ -1,0 +1,84 @@
+"""Sampling without the real-time loop: the same plan and readings, at once.
+
+`simulate_samples` plans the poses as a sampling run does, puts the simulated
+robot at rest on each one and takes the same stable read without waiting,
+for fast tests and demos (``planecal simulate``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..encoder import counts_from_joints
+from ..samples import SampleWriter
+from ..sim.cell import SimCell
+from ..sim.truth import make_truth
+from .laser_read import stable_read
+from .planner import calibration_joints, distance_bias_mm, plan_path
+
+
+@dataclass
+class SimulationResult:
+    """What `simulate_samples` wrote.
+
+    Attributes
+    ----------
+    samples, bad_reads, rejected, unreachable : int
+    truth : CellTruth
+    plan : Plan
+    """
+
+    samples: int
+    bad_reads: int
+    rejected: int
+    unreachable: int
+    truth: object
+    plan: object
+
+
+def simulate_samples(profile, count, out, truth_path=None, seed=0, fixed_distance_mm=0.0, random_orientation=True,
+                     planes=None, on_sample=None):
+    """Sample a simulated cell from its calibration position, without timing.
+
+    Parameters
+    ----------
+    profile : Profile
+    count : int
+        Samples per plane.
+    out : str or Path
+        New sample file.
+    truth_path : str or Path, optional
+        Where to write the hidden truth (JSON).
+    seed : int
+        Seeds the truth, the noise and the poses.
+    fixed_distance_mm, random_orientation, planes
+        As `plan_path`.
+    on_sample : callable (int done, int total), optional
+
+    Returns
+    -------
+    SimulationResult
+    """
+    truth = make_truth(profile, seed)
+    start = np.rint(counts_from_joints(calibration_joints(profile), profile.zero, profile.gain, profile.coupling))
+    cell = SimCell(profile, truth=truth, seed=seed, start_counts=start)
+    s = profile.section("sampling")
+    at_start = stable_read(cell.laser_reading, 0.0, s["buffer_size"], s["stable_spread_mm"], s["max_out_of_range"])
+    bias = distance_bias_mm(profile, cell.current_counts(), at_start.distance_mm)
+    plan = plan_path(profile, cell.reference, cell.delta, "samples", count, fixed_distance_mm, random_orientation,
+                     planes, seed=seed, distance_bias_mm=bias)
+    if truth_path is not None:
+        truth.write_json(truth_path)
+    good = bad = 0
+    with SampleWriter(out, comments=[f"simulated cell, seed {seed}"]) as writer:
+        for i, target in enumerate(plan.targets):
+            cell.place(target.counts)
+            result = stable_read(cell.laser_reading, 0.0, s["buffer_size"], s["stable_spread_mm"],
+                                 s["max_out_of_range"])
+            writer.append(cell.current_counts(), result.distance_mm, target.plane + 1)
+            good, bad = (good, bad + 1) if result.bad else (good + 1, bad)
+            if on_sample is not None:
+                on_sample(i + 1, len(plan))
+    return SimulationResult(good, bad, plan.rejected, plan.unreachable, truth, plan)

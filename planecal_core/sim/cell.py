@@ -1,0 +1,174 @@
+"""The simulated cell: a robot and a laser that share one hidden truth.
+
+The robot behaves as the RT system and servo of seed 7.1.1: each command
+message moves the commanded position to ``reference + delta``; the encoder
+follows with a first-order servo lag and reports whole counts; a delta that
+changes by more than `BIT_JUMP_LIMIT` counts brakes the robot for good (the
+encoder bit-jump error). The arm itself sits a little off what its encoders
+say: each new command draws a joint deflection (about 2e-5 rad) and where
+the shaft lies within its count, which the encoders cannot see. The laser
+intersects the beam of the true kinematics with the true plates and reports
+the distance with about 2 um of noise, or out of range outside the sensor's
+range or off the plates' edges.
+
+Fault injection for tests: `rt_silent`, `laser_silent`, `brake()`.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import deque
+
+import numpy as np
+
+from ..encoder import joints_from_counts
+from ..hal.rt_protocol import BIT_JUMP_LIMIT
+from ..kinematics import flange2base
+from ..sensor import beam_from_phi
+from .truth import make_truth
+
+
+class SimCell:
+    """A simulated robot and laser.
+
+    Parameters
+    ----------
+    profile : Profile
+        The nominal cell, as the operator believes it.
+    truth : CellTruth, optional
+        The real cell; default `make_truth(profile, seed)`.
+    seed : int or None
+        Seeds the truth (when not given) and the noise.
+    start_counts : array-like, shape (6,), optional
+        Encoder counts at power-on; default home (the profile's zero).
+    servo_lag_cycles : float
+        Time constant of the servo, in command messages.
+    joint_noise : float
+        Standard deviation of the unseen joint deflection, rad.
+    laser_noise_mm : float
+        Standard deviation of a laser reading, mm.
+    """
+
+    def __init__(self, profile, truth=None, seed=None, start_counts=None, servo_lag_cycles=3.0,
+                 joint_noise=2e-5, laser_noise_mm=0.002):
+        self.profile = profile
+        self.truth = truth if truth is not None else make_truth(profile, seed)
+        self.rng = np.random.default_rng(None if seed is None else seed + 1)
+        self.joint_noise = joint_noise
+        self.laser_noise_mm = laser_noise_mm
+        start = np.rint(profile.zero if start_counts is None else start_counts).astype(np.int64)
+        self.reference = start.copy()
+        self.position = start.astype(float)
+        self.delta = np.zeros(6, dtype=np.int64)
+        self._gain = 1.0 - np.exp(-1.0 / servo_lag_cycles)
+        self._draw_pose_errors()
+        self._target = self.reference + self.delta + self.within_count
+        self.braked = False
+        self.brake_reason = None
+        self.rt_silent = False
+        self.laser_silent = False
+        self.messages = 0
+        #: The last command messages received, (message number, delta), for tests.
+        self.command_log = deque(maxlen=100_000)
+        self._lock = threading.RLock()
+
+    def _draw_pose_errors(self):
+        self.deflection = self.rng.normal(0.0, self.joint_noise, 6)
+        self.within_count = self.rng.uniform(-0.5, 0.5, 6)
+
+    # --- robot -----------------------------------------------------------
+
+    def command(self, delta):
+        """One RT command message: brake check, then one servo cycle.
+
+        Parameters
+        ----------
+        delta : ndarray, shape (6,), int
+
+        Returns
+        -------
+        (reference, current) : tuple of ndarray, shape (6,), int64, or None
+            The answer; None while `rt_silent`.
+        """
+        delta = np.asarray(delta, dtype=np.int64)
+        with self._lock:
+            self.messages += 1
+            self.command_log.append((self.messages, delta.copy()))
+            if not self.braked and np.any(np.abs(delta - self.delta) > BIT_JUMP_LIMIT):
+                jump = int(np.max(np.abs(delta - self.delta)))
+                self.brake(f"encoder bit-jump error: delta changed by {jump} counts in one message")
+            if not self.braked:
+                if np.any(delta != self.delta):
+                    self._draw_pose_errors()
+                self.delta = delta.copy()
+                self._target = self.reference + self.delta + self.within_count
+                self.position += (self._target - self.position) * self._gain
+            if self.rt_silent:
+                return None
+            return self.reference.copy(), self.current_counts()
+
+    def brake(self, reason="brake applied"):
+        """Stop the robot where it is, as the controller's brakes do."""
+        with self._lock:
+            self.braked = True
+            self.brake_reason = reason
+
+    def current_counts(self):
+        """Encoder counts, shape (6,), int64."""
+        return np.rint(self.position).astype(np.int64)
+
+    def place(self, counts):
+        """Put the robot at rest at `counts` (for runs without the real-time loop).
+
+        Parameters
+        ----------
+        counts : array-like, shape (6,), int
+        """
+        with self._lock:
+            self._draw_pose_errors()
+            self.delta = np.asarray(counts, dtype=np.int64) - self.reference
+            self._target = self.reference + self.delta + self.within_count
+            self.position = self._target.copy()
+
+    def joints(self):
+        """The arm's true joint angles, shape (6,), rad."""
+        with self._lock:
+            t = self.truth
+            return joints_from_counts(self.position, t.encoder_zero, self.profile.gain,
+                                      self.profile.coupling) + self.deflection
+
+    # --- laser -----------------------------------------------------------
+
+    def beam(self):
+        """True beam origin and direction in the base frame, shapes (3,), (3,)."""
+        T = flange2base(self.profile.dh, self.joints())
+        R = T[:3, :3]
+        return R @ self.truth.sensor_origin + T[:3, 3], R @ beam_from_phi(self.truth.sensor_phi)
+
+    def distance_mm(self):
+        """Noise-free distance to the nearest plate in range, mm, or None."""
+        origin, direction = self.beam()
+        best = None
+        for plate in self.truth.plates:
+            facing = float(np.dot(plate.normal, direction))
+            if facing >= 0:
+                continue
+            t = float(np.dot(plate.normal, plate.point - origin)) / facing
+            if t <= 0 or (best is not None and t >= best):
+                continue
+            if plate.size is not None:
+                hit = origin + t * direction - plate.point
+                u, v = np.dot(hit, plate.x_axis), np.dot(hit, plate.y_axis)
+                if not (0 <= u <= plate.size[0] and 0 <= v <= plate.size[1]):
+                    continue
+            best = t
+        if best is None:
+            return None
+        lo, hi = self.profile.sensor_range
+        return best * 1e3 if lo <= best <= hi else None
+
+    def laser_reading(self):
+        """One laser measurement, mm with noise, or None out of range."""
+        with self._lock:
+            d = self.distance_mm()
+            return None if d is None else d + self.rng.normal(0.0, self.laser_noise_mm)

@@ -1,0 +1,93 @@
+"""`planecal report`: Markdown and JSON with the same figures."""
+
+import json
+
+import numpy as np
+import pytest
+
+from planecal_core import calibrate, load_samples
+from planecal_core.analysis import holdout_validation, subset_analysis
+from planecal_core.analysis.report import render_markdown, report_data, text_histogram, write_report
+from planecal_core.cli import main
+
+EXAMPLE = "examples/mc70_samples.txt"
+PROFILE = "profiles/nachi_mc70.toml"
+
+
+@pytest.fixture(scope="module")
+def result(mc70):
+    return calibrate(mc70, load_samples(EXAMPLE, mc70))
+
+
+def test_report_json_and_markdown_carry_the_same_zero_references(tmp_path, mc70, result):
+    subsets = subset_analysis(mc70, result.samples, sizes=(20,), repeats=3, result=result)
+    data = write_report(result, tmp_path / "r.md", json_path=tmp_path / "r.json", subsets=subsets)
+    text = (tmp_path / "r.md").read_text()
+    saved = json.loads((tmp_path / "r.json").read_text())
+    assert saved["calibration"]["encoder_zero_hex"] == result.encoder_zero_hex
+    assert saved["calibration"]["encoder_zero_counts_rounded"] == result.encoder_zero_counts.tolist()
+    for j in (2, 3, 4, 5):
+        row = f"| q{j} | 8388608 | {result.encoder_zero[j - 1]:.3f} | {result.encoder_zero_counts[j - 1]} | " \
+              f"{result.encoder_zero_hex[j - 1]} |"
+        assert row in text
+    assert saved["data"]["samples"] == 120 and saved["profile"]["name"] == "NACHI MC70"
+    assert saved["subsets"]["sizes"][0]["size"] == 20 and saved["holdout"] is None
+    assert saved["identifiability"]["joints"][0]["joint"] == 2
+    for heading in ("## Profile and data", "## Zero references to enter into the controller", "## Parameters",
+                    "## Residuals", "## Identifiability", "## Subset analysis (seed 9.3)"):
+        assert heading in text
+    assert "## Hold-out validation" not in text  # not computed, not shown
+    assert data["calibration"]["rms_residual_mm"] == pytest.approx(result.residual_stats()[0])
+
+
+def test_report_rows_are_the_results_numbers(mc70, result):
+    holdout = holdout_validation(mc70, result.samples, train=60)
+    data = report_data(result, holdout=holdout)
+    text = render_markdown(data)
+    std_q2 = result.std[0] * 1e3
+    assert f"| joint2 | mrad | 0.000000 | {result.parameters[0] * 1e3:.6f} |" in text
+    assert f"{std_q2:.4g}" in text
+    assert f"| updated | {holdout.after.rms:.4f} |" in text
+    assert len(data["residuals"]["updated_mm"]) == result.samples_used
+
+
+def test_text_histogram_counts_every_value():
+    values = np.random.default_rng(0).normal(0, 1, 500)
+    lines = text_histogram(values, bins=10)
+    assert len(lines) == 10
+    assert sum(int(line.split("mm")[1].split()[0]) for line in lines) == 500
+
+
+def test_cli_report_with_truth_writes_validation_figures(tmp_path, capsys):
+    out = tmp_path / "report.md"
+    status = main(["report", EXAMPLE, "--profile", PROFILE, "--out", str(out), "--truth", "examples/mc70_truth.json",
+                   "--holdout", "0.4", "--sizes", "20", "--repeats", "3", "--bootstrap", "10"])
+    assert status == 0
+    data = json.loads(out.with_suffix(".json").read_text())
+    assert data["accuracy"]["iso9283_after"]["ap_max_mm"] * 10 < data["accuracy"]["iso9283_before"]["ap_max_mm"]
+    assert abs(data["gauge_block"]["after"]["error_mm"]) < 0.05
+    assert data["holdout"]["validation_after"]["rms_mm"] < 0.01
+    text = out.read_text()
+    assert "## Accuracy on the simulated cell (ISO 9283" in text and "## Gauge block (seed 9.3)" in text
+    assert "report written to" in capsys.readouterr().out
+
+
+def test_cli_report_truth_of_another_cell_is_one_line(tmp_path, capsys):
+    truth = tmp_path / "t.json"
+    truth.write_text(json.dumps({"encoder_zero_counts": [0] * 6, "sensor_origin": [0, 0, 0],
+                                 "sensor_phi": [0, 0], "n_tildes": [[0, 0, 1], [0, 1, 0]]}))
+    assert main(["report", EXAMPLE, "--profile", PROFILE, "--out", str(tmp_path / "r.md"), "--truth", str(truth),
+                 "--no-subsets"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"planecal report: {truth}: n_tildes has 2 plane(s), the profile has 1"
+    truth.write_text('{"encoder_zero_counts": [1, 2]}')
+    assert main(["report", EXAMPLE, "--profile", PROFILE, "--out", str(tmp_path / "r.md"), "--truth",
+                 str(truth)]) == 2
+    assert "encoder_zero_counts: expected an array of 6 numbers" in capsys.readouterr().err
+
+
+def test_cli_report_unwritable_output_is_one_line(tmp_path, capsys):
+    assert main(["report", EXAMPLE, "--profile", PROFILE, "--out", str(tmp_path / "no" / "r.md"),
+                 "--no-subsets"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "cannot write report" in err and "\n" not in err

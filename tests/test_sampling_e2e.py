@@ -1,0 +1,131 @@
+"""End to end: sample the simulated cell, calibrate, recover its hidden joint offsets."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from planecal_core import calibrate, load_profile, load_samples
+from planecal_core.cli import main
+from planecal_core.encoder import counts_from_joints
+from planecal_core.hal import open_cell
+from planecal_core.model import SystemModel, actuators_from_counts
+from planecal_core.sampling import calibration_joints, measure_distance_bias, plan_for_cell, run_plan
+from planecal_core.sim import CellTruth, LaserEmulator, RtEmulator, SimCell, make_truth
+
+PROFILE = "profiles/nachi_mc70.toml"
+
+
+@pytest.fixture(scope="module")
+def profile():
+    return load_profile(PROFILE)
+
+
+def assert_offsets_recovered(profile, samples_path, truth):
+    result = calibrate(profile, load_samples(samples_path, profile))
+    assert result.success
+    for j in (2, 3, 4, 5):
+        i = result.names.index(f"joint{j}")
+        error = result.parameters[i] - truth.offsets[j - 1]
+        assert abs(error) < 3 * result.std[i], (j, error, result.std[i])
+        assert result.std[i] < 2e-3
+
+
+def test_planecal_simulate_then_calibrate_recovers_joints_2_to_5(profile, tmp_path, capsys):
+    out, truth_path = tmp_path / "sim.txt", tmp_path / "truth.json"
+    code = main(["simulate", "--profile", PROFILE, "--count", "60", "--seed", "5", "--out", str(out),
+                 "--truth", str(truth_path)])
+    assert code == 0
+    assert "60 samples" in capsys.readouterr().err
+    truth = CellTruth.read_json(truth_path)
+    assert np.allclose(truth.offsets, make_truth(profile, 5).offsets)
+    assert_offsets_recovered(profile, out, truth)
+
+
+def emulated_run(profile, tmp_path, count, seed, period):
+    start = np.rint(counts_from_joints(calibration_joints(profile), profile.zero, profile.gain, profile.coupling))
+    cell = SimCell(profile, seed=seed, start_counts=start)
+    rt, laser = RtEmulator(cell).start(), LaserEmulator(cell).start()
+    out = tmp_path / "emulated.txt"
+    try:
+        with open_cell(profile, f"udp://127.0.0.1:{rt.port}?local_port=0", f"serial://{laser.path}?baud=115200",
+                       period=period, reply_timeout=1.0) as hw:
+            plan = plan_for_cell(hw, "samples", count=count, seed=seed, distance_bias_mm=measure_distance_bias(hw))
+            run = run_plan(hw, plan, out)
+            rows = []
+            while True:
+                event = run.events.get(timeout=60)
+                if event.kind == "sample":
+                    rows.append(event.row)
+                elif event.kind == "done":
+                    break
+            snap = run.snapshot()
+            assert snap.finished and snap.fault is None and snap.done == snap.total == count
+    finally:
+        rt.close()
+        laser.close()
+    return cell, out, rows
+
+
+def test_sampling_through_the_emulators_writes_what_the_cell_measured(profile, tmp_path):
+    cell, out, rows = emulated_run(profile, tmp_path, count=6, seed=8, period=0.001)
+    samples = load_samples(out, profile)
+    assert len(samples) + samples.bad_reads == len(rows) == 6
+    good = [r for r in rows if r.distance_mm is not None]
+    assert np.array_equal(samples.counts, [r.counts for r in good])
+    # Each reading agrees with the hidden truth at its counts within the unseen joint deflection.
+    t = cell.truth
+    model = SystemModel.from_profile(profile, joints=(1, 2, 3, 4, 5, 6))
+    x = model.layout.pack(t.offsets, t.sensor_origin, t.sensor_phi, np.array([p.n_tilde for p in t.plates]))
+    predicted = model.distances(x, actuators_from_counts(samples.counts, profile.zero, profile.gain), samples.planes)
+    assert np.max(np.abs(predicted - samples.distances)) < 1e-4
+
+
+def test_sample_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
+    code = main(["sample", "--profile", PROFILE, "--count", "3", "--out", str(tmp_path / "x.txt"), "--rt",
+                 "127.0.0.1:9", "--planes", "2"])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "planes" in err[0]
+    code = main(["sample", "--profile", PROFILE, "--count", "3", "--out", str(tmp_path / "x.txt"), "--laser", "/dev/x"])
+    assert code == 2 and "--rt" in capsys.readouterr().err
+
+
+def test_sample_cli_lost_robot_is_one_line_exit_2(tmp_path, capsys):
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as silent:
+        silent.bind(("127.0.0.1", 0))
+        code = main(["sample", "--profile", PROFILE, "--count", "3", "--out", str(tmp_path / "x.txt"), "--rt",
+                     f"127.0.0.1:{silent.getsockname()[1]}", "--local-port", "0", "--laser", "loop://"])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no answer" in err[0]
+
+
+@pytest.mark.slow
+def test_60_poses_through_the_emulators_recover_joints_2_to_5(profile, tmp_path):
+    cell, out, rows = emulated_run(profile, tmp_path, count=60, seed=12, period=0.002)
+    assert len(rows) == 60
+    assert_offsets_recovered(profile, out, cell.truth)
+
+
+@pytest.mark.slow
+def test_cli_sample_against_cli_emulate_at_100_hz(tmp_path):
+    emulator = subprocess.Popen([sys.executable, "-m", "planecal_core.cli", "emulate", "rt", "laser", "--profile",
+                                 PROFILE, "--rt-port", "0", "--seed", "3"], stdout=subprocess.PIPE, text=True)
+    try:
+        rt = emulator.stdout.readline().split("udp://")[1].strip()
+        pty = emulator.stdout.readline().split("laser: ")[1].strip()
+        out = tmp_path / "cli.txt"
+        done = subprocess.run([sys.executable, "-m", "planecal_core.cli", "sample", "--profile", PROFILE,
+                               "--count", "2", "--rt", rt, "--local-port", "0", "--laser", pty, "--out", str(out)],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        assert "enabling switch" in done.stderr and "poses rejected by the collision check" in done.stderr
+        samples = load_samples(out)
+        assert len(samples) + samples.bad_reads == 2
+    finally:
+        emulator.terminate()
+        emulator.wait(5)
