@@ -24,7 +24,6 @@ import numpy as np
 
 from .kinematics import joint_axes, link2base_transforms
 from .sensor import beam_derivative_from_phi, beam_from_phi
-from .transforms import cross
 
 
 @dataclass(frozen=True)
@@ -234,9 +233,13 @@ class SystemModel:
         J = np.zeros((n, lay.size))
 
         axes, axis_points = joint_axes(state.frames)
-        # w . ((p - a) x n~) = (p - a) . (n~ x w): one batch of cross products.
-        n_cross_w = cross(np.broadcast_to(state.n_tildes[:, None, :], axes.shape), axes)
-        dd_dq = -np.einsum("nij,nij->ni", points[:, None, :] - axis_points, n_cross_w) / s[:, None]
+        # w . ((p - a) x n~) = (p - a) . (n~ x w), written out per component:
+        # on (n_samples, 6) slices this is several times faster than np.cross.
+        wx, wy, wz = axes[..., 0], axes[..., 1], axes[..., 2]
+        nx, ny, nz = (state.n_tildes[:, k, None] for k in range(3))
+        lx, ly, lz = (points[:, k, None] - axis_points[..., k] for k in range(3))
+        triple = lx * (ny * wz - nz * wy) + ly * (nz * wx - nx * wz) + lz * (nx * wy - ny * wx)
+        dd_dq = -triple / s[:, None]
         joint_index = [j - 1 for j in lay.joints]
         J[:, : lay.n_joints] = dd_dq @ self.coupling[:, joint_index]
 
