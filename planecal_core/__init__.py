@@ -6,6 +6,7 @@ The public API::
     samples = load_samples("samples.txt", profile)
     result = calibrate(profile, samples)
     result.to_dict()
+    poses = load_poses("poses.txt", profile)   # .counts, .planes: poses to sample
 """
 
 from .calibration import CalibrationResult, calibrate
@@ -15,7 +16,7 @@ from .kinematics import flange2base, flange2base_transforms, geometric_jacobians
 from .model import ParameterLayout, SystemModel, actuators_from_counts
 from .plane import n_tilde_from_point_normal, point_normal_from_n_tilde
 from .profile import Plane, Profile, load_profile, save_profile
-from .samples import SampleSet, SampleWriter, load_samples
+from .samples import PoseSet, SampleSet, SampleWriter, load_poses, load_samples, save_poses
 from .sensor import beam_from_phi
 
 __all__ = [
@@ -26,6 +27,7 @@ __all__ = [
     "ParameterLayout",
     "PlanecalError",
     "Plane",
+    "PoseSet",
     "Profile",
     "SampleSet",
     "SampleWriter",
@@ -38,9 +40,11 @@ __all__ = [
     "flange2base_transforms",
     "geometric_jacobians",
     "joints_from_counts",
+    "load_poses",
     "load_profile",
     "load_samples",
     "n_tilde_from_point_normal",
     "point_normal_from_n_tilde",
+    "save_poses",
     "save_profile",
 ]

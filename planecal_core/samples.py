@@ -10,6 +10,10 @@ Two formats:
 ``plane`` is a 1-based index into the profile's planes (default 1). Lines
 starting with ``#`` are comments. ``Dm = 0`` is a bad read (out of range).
 Distances are converted to metres on loading.
+
+Pose files (`load_poses`, `save_poses`) list poses to sample, without
+readings: the header ``q1 q2 q3 q4 q5 q6 plane``, the same separators and
+comments (``planecal plan --out``, ``planecal sample --poses``).
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from .encoder import joints_from_counts
 from .errors import InputError
 
 COLUMNS = ("q1", "q2", "q3", "q4", "q5", "q6", "Dm")
+POSE_COLUMNS = ("q1", "q2", "q3", "q4", "q5", "q6", "plane")
 #: Readings beyond a joint limit by more than this are typos, not poses (rad).
 LIMIT_MARGIN = np.radians(5.0)
 
@@ -89,6 +94,41 @@ def _parse_header(fields, where):
     return len(names) == 8
 
 
+def _read_text(path, what):
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text {what}") from None
+
+
+def _parse_counts(fields, where):
+    counts = []
+    for col in range(6):
+        value = fields[col].strip()
+        try:
+            counts.append(int(value))
+        except ValueError:
+            raise InputError(
+                f"{where}: column {col + 1} (q{col + 1}): expected an integer encoder count, got {value!r}"
+            ) from None
+    return counts
+
+
+def _parse_plane(text, where, column, n_planes):
+    """1-based plane number of a field, checked against `n_planes` (None: unchecked)."""
+    value = text.strip()
+    try:
+        plane = int(value)
+    except ValueError:
+        plane = 0
+    if plane < 1 or (n_planes is not None and plane > n_planes):
+        limit = f"1 to {n_planes}" if n_planes else "1 or more"
+        raise InputError(f"{where}: column {column} (plane): expected a plane number {limit}, got {value!r}")
+    return plane
+
+
 def load_samples(path, profile=None):
     """Load a sample file.
 
@@ -110,18 +150,13 @@ def load_samples(path, profile=None):
         Naming the file, line and column of the first malformed field.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read sample file: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text sample file") from None
-    return samples_from_text(text, path, profile)
+    return samples_from_text(_read_text(path, "sample file"), path, profile)
 
 
 def samples_from_text(text, path, profile=None):
     """Parse the text of a sample file; see `load_samples`."""
     is_csv = Path(path).suffix.lower() == ".csv"
+    n_planes = len(profile.planes) if profile is not None else None
     has_plane = None
     counts, distances, planes, rows, bad, warnings = [], [], [], [], [], []
     data_row = 0
@@ -138,15 +173,7 @@ def samples_from_text(text, path, profile=None):
         width = 8 if has_plane else 7
         if len(fields) != width:
             raise InputError(f"{where}: expected {width} fields, got {len(fields)}")
-        row_counts = []
-        for col in range(6):
-            value = fields[col].strip()
-            try:
-                row_counts.append(int(value))
-            except ValueError:
-                raise InputError(
-                    f"{where}: column {col + 1} (q{col + 1}): expected an integer encoder count, got {value!r}"
-                ) from None
+        row_counts = _parse_counts(fields, where)
         dm_text = fields[6].strip()
         try:
             dm = float(dm_text if is_csv else dm_text.replace(",", "."))
@@ -154,17 +181,7 @@ def samples_from_text(text, path, profile=None):
             dm = float("nan")
         if not np.isfinite(dm) or dm < 0 or "_" in dm_text:
             raise InputError(f"{where}: column 7 (Dm): expected a distance in mm >= 0, got {dm_text!r}")
-        plane = 1
-        if has_plane:
-            value = fields[7].strip()
-            try:
-                plane = int(value)
-            except ValueError:
-                plane = 0
-            n_planes = len(profile.planes) if profile is not None else None
-            if plane < 1 or (n_planes is not None and plane > n_planes):
-                limit = f"1 to {n_planes}" if n_planes else "1 or more"
-                raise InputError(f"{where}: column 8 (plane): expected a plane number {limit}, got {value!r}")
+        plane = _parse_plane(fields[7], where, 8, n_planes) if has_plane else 1
         if dm == 0.0:
             bad.append(data_row)
             continue
@@ -188,26 +205,35 @@ def samples_from_text(text, path, profile=None):
     return samples
 
 
+def _beyond_limits(counts, profile):
+    """Rows of `counts` (shape (n, 6)) far outside the joint limits, each with a message of its first such joint.
+
+    Returns
+    -------
+    list of (int, str)
+        Row index and ``"q2 = ... counts is ... deg, far outside ..."``.
+    """
+    qs = joints_from_counts(counts, profile.zero, profile.gain, profile.coupling)
+    outside = (qs < profile.joint_limits[:, 0] - LIMIT_MARGIN) | (qs > profile.joint_limits[:, 1] + LIMIT_MARGIN)
+    found = []
+    for i in np.flatnonzero(outside.any(axis=1)):
+        j = int(np.flatnonzero(outside[i])[0])
+        lo_deg, hi_deg = np.degrees(profile.joint_limits[j])
+        found.append((int(i), f"q{j + 1} = {counts[i, j]} counts is {np.degrees(qs[i, j]):.1f} deg, far outside "
+                              f"joint {j + 1}'s limits [{lo_deg:g}, {hi_deg:g}] deg (a typo?)"))
+    return found
+
+
 def _exclude_beyond_limits(samples, profile, text):
-    qs = joints_from_counts(samples.counts, profile.zero, profile.gain, profile.coupling)
-    lo = profile.joint_limits[:, 0] - LIMIT_MARGIN
-    hi = profile.joint_limits[:, 1] + LIMIT_MARGIN
-    outside = (qs < lo) | (qs > hi)
-    bad_rows = np.flatnonzero(outside.any(axis=1))
-    if not len(bad_rows):
+    beyond = _beyond_limits(samples.counts, profile)
+    if not beyond:
         return samples
     line_of_row = _line_numbers(text)
     warnings = list(samples.warnings)
-    for i in bad_rows:
-        j = int(np.flatnonzero(outside[i])[0])
-        lo_deg, hi_deg = np.degrees(profile.joint_limits[j])
-        warnings.append(
-            f"{samples.path}:{line_of_row[samples.rows[i]]}: q{j + 1} = {samples.counts[i, j]} counts is "
-            f"{np.degrees(qs[i, j]):.1f} deg, far outside joint {j + 1}'s limits "
-            f"[{lo_deg:g}, {hi_deg:g}] deg (a typo?); row excluded"
-        )
+    for i, message in beyond:
+        warnings.append(f"{samples.path}:{line_of_row[samples.rows[i]]}: {message}; row excluded")
     keep = np.ones(len(samples), dtype=bool)
-    keep[bad_rows] = False
+    keep[[i for i, _ in beyond]] = False
     kept = samples.subset(keep)
     kept.warnings = warnings
     return kept
@@ -226,6 +252,132 @@ def _line_numbers(text):
         row += 1
         out[row] = lineno
     return out
+
+
+@dataclass
+class PoseSet:
+    """Poses to sample, from a pose file or a sample file.
+
+    Attributes
+    ----------
+    counts : ndarray, shape (n_poses, 6), int64
+    planes : ndarray, shape (n_poses,), int
+        0-based plane each pose measures.
+    lines : ndarray, shape (n_poses,), int
+        1-based line of each pose in the file.
+    warnings : list of str
+        Rows of a sample file excluded, each naming its file and line.
+    path : Path or None
+    """
+
+    counts: np.ndarray
+    planes: np.ndarray
+    lines: np.ndarray
+    warnings: list = field(default_factory=list)
+    path: Path | None = None
+
+    def __len__(self):
+        return len(self.planes)
+
+    def where(self, i):
+        """``file:line`` of pose `i` (0-based)."""
+        return f"{self.path}:{self.lines[i]}"
+
+
+def load_poses(path, profile):
+    """Load the poses of a pose file, or of a sample file with its readings ignored.
+
+    A pose file has the header ``q1 q2 q3 q4 q5 q6 plane`` (see `save_poses`).
+    From a sample file, bad reads are left out (their poses did not reach the
+    plate) and rows far outside the joint limits are excluded with a
+    warning, as `load_samples` does.
+
+    Parameters
+    ----------
+    path : str or Path
+    profile : Profile
+        Plane numbers and joint limits are checked against it.
+
+    Returns
+    -------
+    PoseSet
+
+    Raises
+    ------
+    InputError
+        Naming the file and line of the first malformed row, or of counts far
+        outside the joint limits in a pose file; or a file without poses.
+    """
+    path = Path(path)
+    text = _read_text(path, "pose file")
+    is_csv = path.suffix.lower() == ".csv"
+    header = None
+    counts, planes, lines = [], [], []
+    for lineno, line in enumerate(io.StringIO(text), start=1):
+        stripped = line.strip()
+        if not stripped or stripped.startswith("#"):
+            continue
+        where = f"{path}:{lineno}"
+        fields = [f.strip() for f in _split(stripped, is_csv)]
+        if header is None:
+            header = [f.lower() for f in fields]
+            if header[:7] == [c.lower() for c in COLUMNS]:
+                return _poses_of_samples(text, path, profile)
+            if header != list(POSE_COLUMNS):
+                raise InputError(f"{where}: expected the header 'q1 q2 q3 q4 q5 q6 plane' (a pose file) or "
+                                 f"'q1 q2 q3 q4 q5 q6 Dm [plane]' (a sample file), got {' '.join(fields)!r}")
+            continue
+        if len(fields) != 7:
+            raise InputError(f"{where}: expected 7 fields (q1 .. q6 plane), got {len(fields)}")
+        counts.append(_parse_counts(fields, where))
+        planes.append(_parse_plane(fields[6], where, 7, len(profile.planes)) - 1)
+        lines.append(lineno)
+    if header is None:
+        raise InputError(f"{path}: no header line 'q1 q2 q3 q4 q5 q6 plane' found")
+    poses = PoseSet(np.array(counts, dtype=np.int64).reshape(-1, 6), np.array(planes, dtype=int),
+                    np.array(lines, dtype=int), [], path)
+    beyond = _beyond_limits(poses.counts, profile)
+    if beyond:
+        i, message = beyond[0]
+        raise InputError(f"{poses.where(i)}: {message}")
+    if not len(poses):
+        raise InputError(f"{path}: no poses in the file")
+    return poses
+
+
+def _poses_of_samples(text, path, profile):
+    samples = samples_from_text(text, path, profile)
+    if not len(samples):
+        raise InputError(f"{path}: no poses in the file (no sample with a reading)")
+    line_of_row = _line_numbers(text)
+    return PoseSet(samples.counts, samples.planes, np.array([line_of_row[r] for r in samples.rows], dtype=int),
+                   list(samples.warnings), path)
+
+
+def save_poses(path, counts, planes, comments=()):
+    """Write a pose file (text, or CSV for a ``.csv`` path).
+
+    Parameters
+    ----------
+    path : str or Path
+    counts : ndarray, shape (n_poses, 6), int
+    planes : ndarray, shape (n_poses,), int
+        0-based; written 1-based.
+    comments : list of str
+        Lines written as ``# ...`` after the header.
+
+    Raises
+    ------
+    InputError
+        When the file cannot be written.
+    """
+    sep = "," if Path(path).suffix.lower() == ".csv" else "\t"
+    text = sep.join(POSE_COLUMNS) + "\n" + "".join(f"# {c}\n" for c in comments)
+    text += "".join(sep.join([str(int(c)) for c in row] + [str(int(k) + 1)]) + "\n" for row, k in zip(counts, planes))
+    try:
+        Path(path).write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot write pose file: {exc.strerror or exc}") from None
 
 
 def format_row(counts, distance_mm, plane=None, is_csv=False):

@@ -9,9 +9,10 @@ from synthetic import make_samples, make_truth, write_samples
 
 from planecal_core import Plane
 from planecal_core.analysis import GroundTruth, identifiability
-from planecal_core.analysis.planning import compare_designs, load_candidates, plan_poses, simulated_spread
+from planecal_core.analysis.planning import compare_designs, plan_poses, simulated_spread
 from planecal_core.cli import main
 from planecal_core.errors import InputError
+from planecal_core.samples import load_poses
 
 LASER_NOISE = 2e-6
 
@@ -102,13 +103,13 @@ def test_cli_plan_writes_poses_that_load_back(tmp_path, mc70, one_plane_pool, ca
                    "--compare", str(truth), "--repeats", "5", "--json"])
     assert status == 0
     data = json.loads(capsys.readouterr().out)
-    counts, planes = load_candidates(out, mc70)
-    np.testing.assert_array_equal(counts, candidates.counts[data["candidates"]])
-    assert planes.tolist() == [0] * 30 and data["comparison"]["n"] == 30
+    poses = load_poses(out, mc70)
+    np.testing.assert_array_equal(poses.counts, candidates.counts[data["candidates"]])
+    assert poses.planes.tolist() == [0] * 30 and data["comparison"]["n"] == 30
     (tmp_path / "bad.txt").write_text("q1 q2 q3 q4 q5 q6 plane\n1 2 3 4 5 6 2\n")
     assert main(["plan", str(tmp_path / "bad.txt"), "--profile", "profiles/nachi_mc70.toml", "--count", "3"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.endswith("bad.txt:2: expected six integer counts and a plane number from 1 to 1, got '1 2 3 4 5 6 2'")
+    assert err.endswith("bad.txt:2: column 7 (plane): expected a plane number 1 to 1, got '2'")
 
 
 @pytest.mark.slow

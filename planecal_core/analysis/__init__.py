@@ -29,7 +29,9 @@ dataclasses with ``to_dict()`` for JSON)::
     # The Markdown report and its JSON twin (returns the JSON-ready dict).
     write_report(result, "report.md", json_path="report.json", subsets=analysis, holdout=holdout)
 
-    # Planned poses from candidates (counts (n, 6), 0-based plane per pose).
+    # Planned poses from candidates (counts (n, 6), 0-based plane per pose;
+    # planecal_core.samples.load_poses reads a pose or sample file, save_poses
+    # writes the plan for planecal_core.sampling's "poses" plans).
     plan = plan_poses(profile, counts, planes, 50)        # .index, .counts, .identifiability
 
     # On a simulated cell (truth = load_truth("truth.json") or
@@ -42,7 +44,7 @@ Subset fits are the slow part (about 2 ms each): run them in a worker.
 
 from .accuracy import AccuracyTest, PoseAccuracy, IsoCube, accuracy_test, pose_accuracy
 from .identifiability import Identifiability, JointPrecision, identifiability, identifiability_of_result
-from .planning import DesignComparison, PosePlan, compare_designs, load_candidates, plan_poses, save_poses
+from .planning import DesignComparison, PosePlan, compare_designs, plan_poses
 from .report import render_markdown, report_data, write_report
 from .subsets import Bootstrap, SubsetAnalysis, SubsetRow, subset_analysis
 from .truth import GroundTruth, ground_truth_from_sim, load_truth, truth_from_dict
@@ -62,11 +64,9 @@ __all__ = [
     "DesignComparison",
     "PosePlan",
     "compare_designs",
-    "load_candidates",
     "plan_poses",
     "render_markdown",
     "report_data",
-    "save_poses",
     "write_report",
     "GaugeBlock",
     "GaugeMeasurement",

@@ -20,21 +20,19 @@ criterion is the same for every subset.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from ..calibration import calibrate
 from ..errors import InputError
 from ..model import SystemModel, actuators_from_counts
-from ..samples import SampleSet, load_samples
+from ..samples import SampleSet
 from ..solver import find_unidentifiable
 from .identifiability import DEFAULT_NOISE, identifiability, pose_jacobian
 
 CRITERIA = ("d", "joints")
 #: Ridge on the scaled information matrix while it is still singular.
 RIDGE = 1e-6
-POSE_COLUMNS = ("q1", "q2", "q3", "q4", "q5", "q6", "plane")
 
 
 @dataclass
@@ -230,49 +228,3 @@ def compare_designs(profile, truth, counts, planes, n, repeats=30, rng=None, las
                                           laser_noise, joints),
         repeats=repeats,
     )
-
-
-def load_candidates(path, profile):
-    """Candidate poses from a sample file (readings ignored) or a pose file.
-
-    A pose file has the header ``q1 q2 q3 q4 q5 q6 plane`` (see `save_poses`).
-
-    Returns
-    -------
-    counts : ndarray, shape (n, 6), int64
-    planes : ndarray, shape (n,), int
-        0-based.
-    """
-    path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read candidates: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text file") from None
-    content = [(i + 1, line.split()) for i, line in enumerate(lines) if line.strip() and not line.startswith("#")]
-    if not content or [f.lower() for f in content[0][1]] != list(POSE_COLUMNS):
-        samples = load_samples(path, profile)
-        return samples.counts, samples.planes
-    counts, planes = [], []
-    for lineno, fields in content[1:]:
-        try:
-            values = [int(f) for f in fields]
-        except ValueError:
-            values = []
-        if len(values) != 7 or not 1 <= values[6] <= len(profile.planes):
-            raise InputError(f"{path}:{lineno}: expected six integer counts and a plane number from 1 to "
-                             f"{len(profile.planes)}, got {' '.join(fields)!r}")
-        counts.append(values[:6])
-        planes.append(values[6] - 1)
-    return np.array(counts, dtype=np.int64).reshape(-1, 6), np.array(planes, dtype=int)
-
-
-def save_poses(path, counts, planes, comments=()):
-    """Write poses for a sampling run: header ``q1 .. q6 plane``, planes 1-based."""
-    text = "\t".join(POSE_COLUMNS) + "\n" + "".join(f"# {c}\n" for c in comments)
-    text += "".join("\t".join(str(int(c)) for c in row) + f"\t{k + 1}\n" for row, k in zip(counts, planes))
-    try:
-        Path(path).write_text(text, encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot write poses: {exc.strerror or exc}") from None

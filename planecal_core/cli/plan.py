@@ -7,9 +7,10 @@ import sys
 
 import numpy as np
 
-from ..analysis.planning import CRITERIA, compare_designs, load_candidates, plan_poses, save_poses
+from ..analysis.planning import CRITERIA, compare_designs, plan_poses
 from ..analysis.truth import check_truth, load_truth
 from ..profile import load_profile
+from ..samples import load_poses, save_poses
 from .analyze import _nonneg_int
 from ._args import joint_list, number, positive_int
 
@@ -38,7 +39,10 @@ def add_parser(sub):
 
 def run(args):
     profile = load_profile(args.profile)
-    counts, planes = load_candidates(args.candidates, profile)
+    candidates = load_poses(args.candidates, profile)
+    for warning in candidates.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    counts, planes = candidates.counts, candidates.planes
     truth = None
     if args.compare:
         truth = load_truth(args.compare)

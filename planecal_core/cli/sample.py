@@ -1,12 +1,15 @@
-"""``planecal sample``: drive the cell to random poses and record each reading.
+"""``planecal sample``: drive the cell to random or planned poses and record each reading.
 
 The robot first goes to the calibration position, then to N random poses
-on each chosen plate; every sample is on disk as soon as it is taken.
+on each chosen plate (``--count``) or to the poses of a pose file in order
+(``--poses``, e.g. ``planecal plan --out``'s); every sample is on disk as
+soon as it is taken.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import sys
@@ -15,35 +18,22 @@ from ..errors import InputError
 from ..hal import open_cell
 from ..hal.rt_protocol import RT_PORT
 from ..profile import load_profile
-from ..samples import load_samples
+from ..samples import load_poses, load_samples
 from ..sampling import measure_distance_bias, parse_planes, plan_for_cell, run_plan
+from ._args import number, positive_int
 
 SAFETY = ("The robot moves now. The teach pendant's enabling switch is the safety device, not this program: "
           "release it to stop. Ctrl-C stops the path within one cycle.")
 
 
-def _positive_int(text):
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
-
-
-def _distance(text):
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not 0 <= value < float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a distance in mm (0 for random), got {text!r}")
-    return value
+_distance = number(float, lambda v: 0 <= v < math.inf, "a distance in mm (0 for random)")
 
 
 def add_pose_options(p):
-    p.add_argument("--count", required=True, type=_positive_int, help="samples per plane")
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--count", type=positive_int, help="random poses: samples per plane")
+    source.add_argument("--poses", metavar="POSES.txt",
+                        help="the poses of a pose file (q1..q6 plane, from planecal plan --out) in order")
     p.add_argument("--fixed-distance", type=_distance, default=0.0, metavar="MM",
                    help="measure at this distance (default 0: random in the sensor's range)")
     group = p.add_mutually_exclusive_group()
@@ -51,23 +41,54 @@ def add_pose_options(p):
                        help="beam within the profile's cone about the plate normal (default)")
     group.add_argument("--perpendicular", dest="random_orientation", action="store_false",
                        help="beam always perpendicular to the plate")
-    p.add_argument("--planes", default="all", help="planes visited in turn: all or e.g. 1,2")
+    p.add_argument("--planes", default="all", help="planes visited in turn (of --poses: whose poses): all or e.g. 1,2")
+
+
+def load_pose_option(args, profile, planes):
+    """The `PoseSet` of ``--poses`` (None for random poses), its warnings printed.
+
+    Raises
+    ------
+    InputError
+        A bad pose file, random-pose options with it, or no pose on `planes`.
+    """
+    if args.poses is None:
+        return None
+    if args.fixed_distance or not args.random_orientation:
+        raise InputError("--fixed-distance and --perpendicular shape random poses; they do not apply to --poses")
+    poses = load_poses(args.poses, profile)
+    for warning in poses.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    if not any(k in planes for k in poses.planes):
+        raise InputError(f"{args.poses}: no pose on plane {args.planes}")
+    return poses
+
+
+def report_skipped(plan, poses):
+    """Print each given pose the plan leaves out, naming its file line; returns the summary phrase."""
+    if poses is None:
+        return f"{plan.rejected} poses rejected by the collision check"
+    for skipped in plan.skipped:
+        print(f"{poses.where(skipped.index)}: pose skipped: {skipped.reason}", file=sys.stderr)
+    return (f"{len(plan.skipped)} poses skipped ({plan.rejected} rejected by the collision check, "
+            f"{plan.unreachable} beyond the joint limits)")
 
 
 def add_parser(sub):
-    p = sub.add_parser("sample", help="sample the cell: random poses and their laser readings")
+    p = sub.add_parser("sample", help="sample the cell: random or planned poses and their laser readings")
     p.add_argument("--profile", required=True, help="robot and cell profile (TOML)")
     add_pose_options(p)
     p.add_argument("--out", required=True, metavar="FILE", help="sample file (text, or .csv)")
-    p.add_argument("--resume", action="store_true", help="continue an interrupted file up to --count per plane")
-    p.add_argument("--seed", type=int, default=None, help="seed of the random poses")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted file up to --count per plane, or with the rest of --poses")
+    p.add_argument("--seed", type=int, default=None, help="seed of the random poses (not with --poses)")
     device = p.add_mutually_exclusive_group()
     device.add_argument("--sim", nargs="?", const=0, type=int, metavar="SEED",
                         help="the simulated cell (default when --rt is not given)")
     device.add_argument("--rt", metavar="HOST[:PORT]", help=f"the RT system (port {RT_PORT} by default)")
     p.add_argument("--local-port", type=int, default=None, metavar="P", help="the PC's UDP port (5556)")
     p.add_argument("--laser", metavar="DEVICE", help="laser serial port, e.g. /dev/ttyUSB0 or serial:///dev/pts/3")
-    p.add_argument("--baud", type=_positive_int, default=None, help="laser baud rate (115200)")
+    p.add_argument("--baud", type=positive_int, default=None, help="laser baud rate (115200)")
     p.add_argument("--cycle-ms", type=float, default=10.0, help=argparse.SUPPRESS)
     p.set_defaults(run=run)
 
@@ -131,10 +152,14 @@ def _run_with_progress(run, label):
 def run(args):
     profile = load_profile(args.profile)
     planes = parse_planes(args.planes, len(profile.planes))
+    if args.poses is not None and args.seed is not None:
+        raise InputError("--seed chooses random poses; it does not apply to --poses")
+    poses = load_pose_option(args, profile, planes)
     skip = _done_before(args.out, profile) if args.resume else 0
     if not args.resume and os.path.exists(args.out) and os.path.getsize(args.out) > 0:
         raise InputError(f"{args.out}: file exists (use --resume to continue it, or choose another name)")
-    if skip >= args.count * len(planes):
+    wanted = args.count * len(planes) if poses is None else sum(k in planes for k in poses.planes)
+    if skip >= wanted:
         print(f"{args.out}: already holds {skip} samples; nothing to do", file=sys.stderr)
         return 0
     robot, laser = _devices(args, profile)
@@ -150,15 +175,23 @@ def run(args):
         if s.fault:
             raise cell.fault or InputError(s.fault)
         bias = measure_distance_bias(cell)
-        plan = plan_for_cell(cell, "samples", args.count, args.fixed_distance, args.random_orientation, planes,
-                             args.seed, skip=skip, distance_bias_mm=bias)
+        if poses is None:
+            plan = plan_for_cell(cell, "samples", args.count, args.fixed_distance, args.random_orientation, planes,
+                                 args.seed, skip=skip, distance_bias_mm=bias)
+        else:
+            plan = plan_for_cell(cell, "poses", planes=planes, skip=skip, distance_bias_mm=bias,
+                                 poses=(poses.counts, poses.planes))
+        skipped = report_skipped(plan, poses)
+        if not len(plan):
+            print(f"{args.out}: already holds {skip} samples of these poses; nothing to do", file=sys.stderr)
+            return 0
         print(f"{len(plan)} poses, {plan.via_points} messages, about {plan.duration_s:.0f} s "
               f"(readings {bias:+.1f} mm off the nominal model at the calibration position)", file=sys.stderr)
         run = run_plan(cell, plan, args.out, resume=args.resume or skip > 0,
-                       comments=[f"planecal sample, profile {profile.path}, robot {robot}"])
+                       comments=[f"planecal sample, profile {profile.path}, robot {robot}"
+                                 + ("" if poses is None else f", poses {args.poses}")])
         s = _run_with_progress(run, "sampling")
-        print(f"{s.samples} samples and {s.bad_reads} bad reads written to {args.out}; "
-              f"{plan.rejected} poses rejected by the collision check", file=sys.stderr)
+        print(f"{s.samples} samples and {s.bad_reads} bad reads written to {args.out}; {skipped}", file=sys.stderr)
         if s.fault:
             raise cell.fault or InputError(s.fault)
         return 0

@@ -6,11 +6,12 @@ import sys
 
 from ..profile import load_profile
 from ..sampling import parse_planes, simulate_samples
-from .sample import add_pose_options, progress_printer
+from .sample import add_pose_options, load_pose_option, progress_printer, report_skipped
 
 
 def add_parser(sub):
-    p = sub.add_parser("simulate", help="write the samples of a simulated cell and its hidden truth")
+    p = sub.add_parser("simulate", help="write the samples of a simulated cell (random or planned poses) and its "
+                                        "hidden truth")
     p.add_argument("--profile", required=True, help="robot and cell profile (TOML)")
     p.add_argument("--seed", type=int, default=0, help="seeds the hidden truth, the noise and the poses")
     p.add_argument("--out", required=True, metavar="FILE", help="new sample file")
@@ -22,11 +23,14 @@ def add_parser(sub):
 def run(args):
     profile = load_profile(args.profile)
     planes = parse_planes(args.planes, len(profile.planes))
+    poses = load_pose_option(args, profile, planes)
     progress = progress_printer("simulating")
     result = simulate_samples(profile, args.count, args.out, args.truth, args.seed, args.fixed_distance,
-                              args.random_orientation, planes, on_sample=progress)
+                              args.random_orientation, planes, on_sample=progress,
+                              poses=None if poses is None else (poses.counts, poses.planes))
     if sys.stderr.isatty():
         sys.stderr.write("\n")
-    print(f"{result.samples} samples and {result.bad_reads} bad reads written to {args.out}; "
-          f"{result.rejected} poses rejected by the collision check; truth in {args.truth}", file=sys.stderr)
+    skipped = report_skipped(result.plan, poses)
+    print(f"{result.samples} samples and {result.bad_reads} bad reads written to {args.out}; {skipped}; "
+          f"truth in {args.truth}", file=sys.stderr)
     return 0

@@ -1,4 +1,4 @@
-"""Sampling: plans of moves and random poses, and running them on a cell.
+"""Sampling: plans of moves, of random or given poses, and running them on a cell.
 
 The API the TUI codes against (no domain logic of its own needed)::
 
@@ -12,15 +12,24 @@ The API the TUI codes against (no domain logic of its own needed)::
     # 2. the laser read test
     cell.read_laser()                       # mm, or None when out of range
     cell.status()                           # CellStatus: counts, joints, laser, connection, fault
-    # 3. a path: "home", "calibration" or "samples" (after the calibration
-    #    move, measure_distance_bias(cell) keeps a mis-mounted sensor in range;
-    #    planning and that stable read block for ~1 s: call them from a worker)
+    # 3. a path: "home", "calibration", "samples" or "poses" (after the
+    #    calibration move, measure_distance_bias(cell) keeps a mis-mounted
+    #    sensor in range; planning and that stable read block for ~1 s: call
+    #    them from a worker)
     plan = plan_for_cell(cell, "samples", count=30, fixed_distance_mm=0.0,
                          random_orientation=True, planes=parse_planes("all", 1),
                          distance_bias_mm=measure_distance_bias(cell))
     plan.via_points, plan.duration_s, plan.rejected   # messages, seconds, collided poses
+    #    or given poses (planecal plan's), visited in order; one that collides
+    #    or breaks a joint limit is left out: plan.skipped (SkippedPose: index,
+    #    reason), counted in plan.rejected / plan.unreachable
+    poses = load_poses("poses.txt", profile)          # planecal_core.samples
+    plan = plan_for_cell(cell, "poses", poses=(poses.counts, poses.planes),
+                         planes=parse_planes("all", 1), distance_bias_mm=measure_distance_bias(cell))
     # 4. run it in the hardware layer's threads, samples appended as they come
     run = run_plan(cell, plan, out="samples.txt")   # resume=True continues a file
+    #    (plan it with skip=rows already in the file: random poses leave out the
+    #    first `skip`; given poses the first `skip` a run from the same start took)
     run.snapshot()      # RunSnapshot: reference/current counts, joints (rad),
                         # laser_mm, connection, done/total, eta_s, samples,
                         # bad_reads, fault, finished  -- poll at ~10 Hz
@@ -33,12 +42,13 @@ run ends with the fault's message and every sample so far is on disk.
 The software is not the safety device: the teach pendant's enabling switch
 is (seed 7.3.1); the robot moves only while it is held.
 
-Without the real-time loop: `simulate_samples` (``planecal simulate``).
+Without the real-time loop: `simulate_samples` (``planecal simulate``), on
+random poses or, with ``poses=(counts, planes)``, on given ones.
 """
 
 from .laser_read import LaserRead, stable_read
-from .planner import (KINDS, Plan, PlanTarget, calibration_joints, distance_bias_mm, parse_planes, plan_path,
-                      predicted_distance_mm)
+from .planner import (KINDS, Plan, PlanTarget, SkippedPose, calibration_joints, distance_bias_mm, parse_planes,
+                      plan_path, predicted_distance_mm)
 from .runner import RunEvent, RunSnapshot, SampleRow, SamplingRun, run_plan
 from .simulate import SimulationResult, simulate_samples
 from .steps import DWELL_CYCLES, step_rows, via_point_count, with_dwell
@@ -56,7 +66,7 @@ def measure_distance_bias(cell, plane=0):
 
 
 def plan_for_cell(cell, kind, count=0, fixed_distance_mm=0.0, random_orientation=True, planes=None, seed=None,
-                  skip=0, distance_bias_mm=0.0):
+                  skip=0, distance_bias_mm=0.0, poses=None):
     """`plan_path` from where `cell`'s robot is now.
 
     Raises
@@ -72,7 +82,7 @@ def plan_for_cell(cell, kind, count=0, fixed_distance_mm=0.0, random_orientation
     if status is None:
         raise DeviceError("robot: no encoder reading yet")
     return plan_path(cell.profile, status.reference, cell.motion.delta, kind, count, fixed_distance_mm,
-                     random_orientation, planes, seed, cell.motion.period, skip, distance_bias_mm)
+                     random_orientation, planes, seed, cell.motion.period, skip, distance_bias_mm, poses)
 
 
 __all__ = [
@@ -86,6 +96,7 @@ __all__ = [
     "SampleRow",
     "SamplingRun",
     "SimulationResult",
+    "SkippedPose",
     "calibration_joints",
     "distance_bias_mm",
     "measure_distance_bias",

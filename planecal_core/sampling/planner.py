@@ -1,10 +1,12 @@
 """Plans: the path matrix of a move or a sampling run (seed 7.1.2).
 
-`plan_path` turns a kind of move (home, the calibration position, or N random
-samples on each chosen plane) into targets and their step-generator paths,
-each ending in the dwell. Every sample pose is checked for collisions along
-its whole path from the previous pose; a pose that fails is replaced and
-counted in `Plan.rejected`.
+`plan_path` turns a kind of move (home, the calibration position, N random
+samples on each chosen plane, or given poses such as ``planecal plan``'s)
+into targets and their step-generator paths, each ending in the dwell. Every
+sample pose is checked for collisions along its whole path from the previous
+pose; a random pose that fails is replaced and counted in `Plan.rejected`;
+a given pose that fails (or lies beyond the joint limits) has no replacement
+and is left out, counted and named in `Plan.skipped`.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from .collision import CollisionModel
 from .poses import PoseGenerator
 from .steps import step_rows, via_point_count, with_dwell
 
-KINDS = ("home", "calibration", "samples")
+KINDS = ("home", "calibration", "samples", "poses")
 #: Attempts per wanted sample before a plan gives up.
 ATTEMPTS_PER_SAMPLE = 60
 
@@ -50,6 +52,22 @@ class PlanTarget:
     distance_mm: float | None = None
 
 
+@dataclass(frozen=True)
+class SkippedPose:
+    """A given pose a ``"poses"`` plan leaves out.
+
+    Attributes
+    ----------
+    index : int
+        0-based position in the poses given to `plan_path`.
+    reason : str
+        Why: its path collides, or a joint is beyond its limits.
+    """
+
+    index: int
+    reason: str
+
+
 @dataclass
 class Plan:
     """A path ready to run.
@@ -57,7 +75,7 @@ class Plan:
     Attributes
     ----------
     kind : str
-        ``"home"``, ``"calibration"`` or ``"samples"``.
+        ``"home"``, ``"calibration"``, ``"samples"`` or ``"poses"``.
     reference : ndarray, shape (6,), int64
         The RT reference the deltas are relative to.
     start_delta : ndarray, shape (6,), int64
@@ -66,13 +84,18 @@ class Plan:
     segments : list of ndarray, shape (n_rows, 6), int64
         One path per target: the via points, then the dwell.
     rejected : int
-        Poses replaced because their path collided.
+        Poses replaced (skipped, for given poses) because their path collided.
     unreachable : int
-        Poses replaced because inverse kinematics found no joints within the limits.
+        Poses replaced because inverse kinematics found no joints within the
+        limits; given poses skipped because a joint is beyond its limits.
     period : float
         Cycle, s.
     read_s : float
         Estimated time of one stable laser read, s.
+    collision_messages : list of str
+        What each rejected pose's path hit.
+    skipped : list of SkippedPose
+        Given poses left out, in order (kind ``"poses"``).
     """
 
     kind: str
@@ -85,10 +108,11 @@ class Plan:
     period: float = CYCLE
     read_s: float = 1.0
     collision_messages: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)
 
     @property
     def reads_laser(self):
-        return self.kind == "samples"
+        return self.kind in ("samples", "poses")
 
     @property
     def via_points(self):
@@ -148,6 +172,28 @@ def parse_planes(text, n_planes):
     return [k - 1 for k in planes]
 
 
+def predicted_distances_mm(profile, counts, planes):
+    """The nominal model's distances at a batch of poses (seed eq. 6.14), mm; NaN where the beam misses.
+
+    Parameters
+    ----------
+    counts : array-like, shape (n, 6), int
+    planes : array-like, shape (n,), int
+        0-based.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    from ..model import SystemModel, actuators_from_counts
+
+    model = SystemModel.from_profile(profile)
+    x = model.initial_parameters(profile)
+    counts = np.asarray(counts).reshape(-1, 6)
+    d = model.distances(x, actuators_from_counts(counts, profile.zero, profile.gain), np.asarray(planes, dtype=int))
+    return np.where(np.isfinite(d) & (d > 0), d * 1e3, np.nan)
+
+
 def predicted_distance_mm(profile, counts, plane=0):
     """The nominal model's distance at `counts` (seed eq. 6.14), mm, or None when the beam misses.
 
@@ -155,13 +201,8 @@ def predicted_distance_mm(profile, counts, plane=0):
     ----------
     counts : array-like, shape (6,), int
     """
-    from ..model import SystemModel, actuators_from_counts
-
-    model = SystemModel.from_profile(profile)
-    x = model.initial_parameters(profile)
-    d = model.distances(x, actuators_from_counts(np.asarray(counts)[None, :], profile.zero, profile.gain),
-                        np.array([plane]))[0]
-    return float(d * 1e3) if np.isfinite(d) and d > 0 else None
+    d = predicted_distances_mm(profile, np.asarray(counts)[None, :], [plane])[0]
+    return None if np.isnan(d) else float(d)
 
 
 def distance_bias_mm(profile, counts, measured_mm, plane=0):
@@ -176,7 +217,7 @@ def distance_bias_mm(profile, counts, measured_mm, plane=0):
 
 
 def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, random_orientation=True,
-              planes=None, seed=None, period=CYCLE, skip=0, distance_bias_mm=0.0):
+              planes=None, seed=None, period=CYCLE, skip=0, distance_bias_mm=0.0, poses=None):
     """Plan a move or a sampling run from where the robot is.
 
     Parameters
@@ -187,25 +228,33 @@ def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, r
     delta : array-like, shape (6,), int
         The delta being sent now.
     kind : str
-        ``"home"`` (the zero reference), ``"calibration"`` or ``"samples"``.
+        ``"home"`` (the zero reference), ``"calibration"``, ``"samples"``
+        (random poses) or ``"poses"`` (the given `poses`, in order).
     count : int
-        Samples per plane.
+        Samples per plane (kind ``"samples"``).
     fixed_distance_mm : float
         0 for random distances.
     random_orientation : bool
         False keeps the beam perpendicular to the plate.
     planes : list of int, optional
-        0-based planes visited in turn (default all).
+        0-based planes visited in turn (default all); for kind ``"poses"``,
+        the planes whose poses are visited.
     seed : int or None
     period : float
         Cycle for the duration estimate, s.
     skip : int
         Samples already taken (a resumed file): the first `skip` of the
-        sequence plane by plane are left out.
+        sequence plane by plane are left out; of given poses, the first
+        `skip` that a run from the same start reaches (the poses it skipped
+        do not count).
     distance_bias_mm : float
-        Measured minus nominal distance (`distance_bias_mm`): poses are
-        placed so that the readings, not the nominal distances, fall where
-        wanted.
+        Measured minus nominal distance (`distance_bias_mm`): random poses
+        are placed so that the readings, not the nominal distances, fall
+        where wanted; given poses' predicted readings include it.
+    poses : tuple (counts, planes), optional
+        For kind ``"poses"``: counts, ndarray, shape (n_poses, 6), int, and
+        planes, ndarray, shape (n_poses,), int, 0-based (e.g. a `PoseSet`'s
+        ``counts`` and ``planes``).
 
     Returns
     -------
@@ -214,7 +263,8 @@ def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, r
     Raises
     ------
     InputError
-        Bad arguments, a move whose path collides, or too few poses found.
+        Bad arguments, a move whose path collides, too few poses found, or
+        none of the given poses reachable.
     """
     if kind not in KINDS:
         raise InputError(f"path kind: expected one of {', '.join(KINDS)}, got {kind!r}")
@@ -228,8 +278,8 @@ def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, r
     plan = Plan(kind, reference, start, [], [], period=period,
                 read_s=settings["buffer_size"] * period + dwell * period)
 
-    def add(q, plane=None, distance_mm=None):
-        counts = _counts(profile, q)
+    def add(q, plane=None, distance_mm=None, counts=None):
+        counts = _counts(profile, q) if counts is None else counts
         target = PlanTarget(counts, counts - reference, q, plane, distance_mm)
         previous = plan.targets[-1].delta if plan.targets else start
         plan.targets.append(target)
@@ -246,14 +296,19 @@ def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, r
         add(q)
         return plan
 
+    planes = list(range(len(profile.planes))) if planes is None else list(planes)
+    if kind == "poses":
+        if poses is None:
+            raise InputError("poses: a plan of given poses needs the poses")
+        _visit_poses(plan, profile, poses, planes, skip, q_now, collisions, add, distance_bias_mm)
+        return plan
     if count < 1:
         raise InputError(f"count: expected a positive number of samples, got {count}")
     lo, hi = profile.sensor_range * 1e3
     if fixed_distance_mm and not lo <= fixed_distance_mm <= hi:
         raise InputError(f"fixed distance: expected 0 (random) or {lo:g} to {hi:g} mm, got {fixed_distance_mm:g}")
-    planes = list(range(len(profile.planes))) if planes is None else list(planes)
     cone = settings["cone_deg"] if random_orientation else 0.0
-    poses = PoseGenerator(profile, rng, cone, fixed_distance_mm)
+    generator = PoseGenerator(profile, rng, cone, fixed_distance_mm)
     sequence = [k for k in planes for _ in range(count)][skip:]
     try:
         home_seed = [calibration_joints(profile, rng)]
@@ -263,15 +318,15 @@ def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, r
     q_prev = q_now
     for k in sequence:
         if k not in view:
-            view[k] = poses.view_pose(k, [q_prev] + home_seed)
+            view[k] = generator.view_pose(k, [q_prev] + home_seed)
             if view[k] is None:
                 raise InputError(f"plane {k + 1}: no pose looking at the plate was found within the joint limits")
         for _ in range(ATTEMPTS_PER_SAMPLE):
-            target = poses.random_target(k)
+            target = generator.random_target(k)
             target = replace(target, distance=target.distance - distance_bias_mm * 1e-3)
-            q = poses.solve(target, q_prev)
+            q = generator.solve(target, q_prev)
             if q is None:
-                q = poses.solve(target, view[k])
+                q = generator.solve(target, view[k])
             if q is None:
                 plan.unreachable += 1
                 continue
@@ -290,5 +345,51 @@ def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, r
     return plan
 
 
-__all__ = ["KINDS", "Plan", "PlanTarget", "calibration_joints", "distance_bias_mm", "parse_planes", "plan_path",
-           "predicted_distance_mm", "via_point_count"]
+def _visit_poses(plan, profile, poses, planes, skip, q_now, collisions, add, distance_bias_mm):
+    """Add the given poses on `planes` to `plan`, in order, leaving out the ones it cannot visit."""
+    counts = np.asarray(poses[0], dtype=np.int64).reshape(-1, 6)
+    pose_planes = np.asarray(poses[1], dtype=int)
+    wanted = np.flatnonzero(np.isin(pose_planes, planes))
+    if not len(wanted):
+        raise InputError(f"planes: none of the {len(counts)} poses is on plane "
+                         f"{', '.join(str(k + 1) for k in planes)}")
+    qs = _joints(profile, counts)
+    lo, hi = profile.joint_limits[:, 0], profile.joint_limits[:, 1]
+    beyond = (qs < lo) | (qs > hi)
+    readings = predicted_distances_mm(profile, counts, pose_planes) + distance_bias_mm
+    # A resumed run replays the first run's choices from the same start to
+    # find the `skip` poses it took; only then does the robot's own path count.
+    q_prev = q_now
+    taken = 0
+    for i in wanted:
+        live = taken >= skip
+        if beyond[i].any():
+            if live:
+                j = int(np.flatnonzero(beyond[i])[0])
+                plan.unreachable += 1
+                plan.skipped.append(SkippedPose(int(i), (
+                    f"q{j + 1} = {counts[i, j]} counts is {np.degrees(qs[i, j]):.2f} deg, beyond joint {j + 1}'s "
+                    f"limits [{np.degrees(lo[j]):g}, {np.degrees(hi[j]):g}] deg")))
+            continue
+        hit = collisions.path_collision(q_prev, qs[i]) or collisions.collisions(qs[i])[0]
+        if hit:
+            if live:
+                plan.rejected += 1
+                plan.collision_messages.append(hit)
+                plan.skipped.append(SkippedPose(int(i), f"the path collides ({hit})"))
+            continue
+        if not live:
+            taken += 1
+            q_prev = q_now if taken == skip else qs[i]
+            continue
+        reading = readings[i]
+        add(qs[i], int(pose_planes[i]), None if np.isnan(reading) else float(reading), counts[i])
+        q_prev = qs[i]
+    if not plan.targets and plan.skipped:
+        first = plan.skipped[0]
+        raise InputError(f"none of the {len(plan.skipped)} poses left can be visited ({plan.rejected} collide, "
+                         f"{plan.unreachable} beyond the joint limits); pose {first.index + 1}: {first.reason}")
+
+
+__all__ = ["KINDS", "Plan", "PlanTarget", "SkippedPose", "calibration_joints", "distance_bias_mm", "parse_planes",
+           "plan_path", "predicted_distance_mm", "predicted_distances_mm", "via_point_count"]

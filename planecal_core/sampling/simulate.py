@@ -1,8 +1,8 @@
 """Sampling without the real-time loop: the same plan and readings, at once.
 
-`simulate_samples` plans the poses as a sampling run does, puts the simulated
-robot at rest on each one and takes the same stable read without waiting,
-for fast tests and demos (``planecal simulate``).
+`simulate_samples` plans the poses (random, or given ones) as a sampling run
+does, puts the simulated robot at rest on each one and takes the same stable
+read without waiting, for fast tests and demos (``planecal simulate``).
 """
 
 from __future__ import annotations
@@ -39,14 +39,14 @@ class SimulationResult:
 
 
 def simulate_samples(profile, count, out, truth_path=None, seed=0, fixed_distance_mm=0.0, random_orientation=True,
-                     planes=None, on_sample=None):
+                     planes=None, on_sample=None, poses=None):
     """Sample a simulated cell from its calibration position, without timing.
 
     Parameters
     ----------
     profile : Profile
     count : int
-        Samples per plane.
+        Samples per plane (ignored with `poses`).
     out : str or Path
         New sample file.
     truth_path : str or Path, optional
@@ -56,6 +56,9 @@ def simulate_samples(profile, count, out, truth_path=None, seed=0, fixed_distanc
     fixed_distance_mm, random_orientation, planes
         As `plan_path`.
     on_sample : callable (int done, int total), optional
+    poses : tuple (counts, planes), optional
+        Given poses to sample in order instead of random ones, as
+        `plan_path`'s; those on `planes` are visited.
 
     Returns
     -------
@@ -67,8 +70,8 @@ def simulate_samples(profile, count, out, truth_path=None, seed=0, fixed_distanc
     s = profile.section("sampling")
     at_start = stable_read(cell.laser_reading, 0.0, s["buffer_size"], s["stable_spread_mm"], s["max_out_of_range"])
     bias = distance_bias_mm(profile, cell.current_counts(), at_start.distance_mm)
-    plan = plan_path(profile, cell.reference, cell.delta, "samples", count, fixed_distance_mm, random_orientation,
-                     planes, seed=seed, distance_bias_mm=bias)
+    plan = plan_path(profile, cell.reference, cell.delta, "samples" if poses is None else "poses", count,
+                     fixed_distance_mm, random_orientation, planes, seed=seed, distance_bias_mm=bias, poses=poses)
     if truth_path is not None:
         truth.write_json(truth_path)
     good = bad = 0
