@@ -7,7 +7,7 @@ to enter into the controller.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -65,7 +65,6 @@ class CalibrationResult:
     calibrated_profile: object = None
     samples: object = None
     joints: tuple = ()
-    extra: dict = field(default_factory=dict)
 
     @property
     def corrections(self):

@@ -1,4 +1,4 @@
-"""Rigid-body transforms: rotations, homogeneous matrices and the DH link.
+"""Rigid-body transforms: rotations, cross products and the DH link.
 
 All functions work on SI units and radians. Batched functions take a leading
 sample axis and follow numpy broadcasting.
@@ -7,21 +7,6 @@ sample axis and follow numpy broadcasting.
 from __future__ import annotations
 
 import numpy as np
-
-
-def cross_matrix(v):
-    """Cross-product matrix ``[v]x`` so that ``[v]x @ b == v x b`` (seed 6.2.2).
-
-    Parameters
-    ----------
-    v : array-like, shape (3,)
-
-    Returns
-    -------
-    ndarray, shape (3, 3)
-    """
-    x, y, z = v
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 def cross(a, b):
@@ -88,45 +73,6 @@ def rot_x(angle):
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
-def transform_from(R, p):
-    """Homogeneous transform from a rotation and a translation.
-
-    Parameters
-    ----------
-    R : array-like, shape (..., 3, 3)
-    p : array-like, shape (..., 3)
-
-    Returns
-    -------
-    ndarray, shape (..., 4, 4)
-    """
-    R = np.asarray(R, dtype=float)
-    p = np.asarray(p, dtype=float)
-    shape = np.broadcast_shapes(R.shape[:-2], p.shape[:-1])
-    T = np.zeros(shape + (4, 4))
-    T[..., :3, :3] = R
-    T[..., :3, 3] = p
-    T[..., 3, 3] = 1.0
-    return T
-
-
-def invert_transform(T):
-    """Inverse of a rigid homogeneous transform.
-
-    Parameters
-    ----------
-    T : ndarray, shape (..., 4, 4)
-
-    Returns
-    -------
-    ndarray, shape (..., 4, 4)
-    """
-    R = T[..., :3, :3]
-    p = T[..., :3, 3]
-    Rt = np.swapaxes(R, -1, -2)
-    return transform_from(Rt, -np.einsum("...ij,...j->...i", Rt, p))
-
-
 def dh_transforms(d, a, alpha, theta):
     """Standard Denavit-Hartenberg link transforms (seed 2.2.1).
 
@@ -160,36 +106,3 @@ def dh_transforms(d, a, alpha, theta):
     T[..., 2, 3] = d
     T[..., 3, 3] = 1.0
     return T
-
-
-def rpy_from_matrix(R):
-    """Roll, pitch and yaw (x-y-z fixed axes, ``R = Rz(yaw) Ry(pitch) Rx(roll)``).
-
-    Parameters
-    ----------
-    R : ndarray, shape (3, 3)
-
-    Returns
-    -------
-    ndarray, shape (3,)
-        (roll, pitch, yaw) in radians.
-    """
-    pitch = np.arcsin(np.clip(-R[2, 0], -1.0, 1.0))
-    roll = np.arctan2(R[2, 1], R[2, 2])
-    yaw = np.arctan2(R[1, 0], R[0, 0])
-    return np.array([roll, pitch, yaw])
-
-
-def matrix_from_rpy(rpy):
-    """Rotation matrix from roll, pitch and yaw, inverse of `rpy_from_matrix`.
-
-    Parameters
-    ----------
-    rpy : array-like, shape (3,)
-
-    Returns
-    -------
-    ndarray, shape (3, 3)
-    """
-    roll, pitch, yaw = rpy
-    return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)

@@ -3,7 +3,6 @@ import pytest
 
 from planecal_core.encoder import counts_from_joints, joints_from_counts
 from planecal_core.kinematics import flange2base, flange2base_transforms, geometric_jacobians
-from planecal_core.transforms import invert_transform, matrix_from_rpy, rpy_from_matrix
 
 
 def test_mc70_zero_reference_pose_matches_the_seed(mc70):
@@ -37,14 +36,6 @@ def test_geometric_jacobian_matches_finite_differences(robot, request, rng):
             w = np.array([dR[2, 1], dR[0, 2], dR[1, 0]])
             np.testing.assert_allclose(J[:3, i], v, atol=1e-7)
             np.testing.assert_allclose(J[3:, i], w, atol=1e-7)
-
-
-def test_transform_helpers_invert(rng):
-    R = matrix_from_rpy(rng.uniform(-1, 1, 3))
-    np.testing.assert_allclose(matrix_from_rpy(rpy_from_matrix(R)), R, atol=1e-12)
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R, rng.normal(size=3)
-    np.testing.assert_allclose(invert_transform(T) @ T, np.eye(4), atol=1e-12)
 
 
 def _ten_degree_readouts(profile, coupling_in_model):

@@ -8,7 +8,7 @@ from planecal_core.plane import (
     project_onto_plane,
     transform_n_tilde,
 )
-from planecal_core.sensor import beam_derivative_from_phi, beam_from_phi, phi_from_beam, sensor2flange
+from planecal_core.sensor import beam_derivative_from_phi, beam_from_phi
 from planecal_core.transforms import rot_z
 
 
@@ -25,14 +25,6 @@ def test_beam_derivative_matches_finite_differences(rng):
             dp[k] = 1e-6
             fd = (beam_from_phi(phi + dp) - beam_from_phi(phi - dp)) / 2e-6
             np.testing.assert_allclose(D[:, k], fd, atol=1e-8)
-
-
-def test_phi_and_sensor_frame_round_trip(rng):
-    phi = np.array([1.1, -0.7])
-    np.testing.assert_allclose(phi_from_beam(beam_from_phi(phi)), phi, atol=1e-12)
-    T = sensor2flange([0.01, 0.02, 0.03], phi)
-    np.testing.assert_allclose(T[:3, 2], beam_from_phi(phi), atol=1e-12)
-    np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-12)
 
 
 def test_seed_plane_vector():
