@@ -15,7 +15,7 @@ import sys
 from ..errors import PlanecalError
 
 #: What ``planecal`` with no arguments runs.
-DEFAULT_ARGV = ("calibrate", "examples/mc70_samples.txt", "--profile", "profiles/nachi_mc70.toml")
+DEFAULT_ARGV = ("tui", "--profile", "profiles/nachi_mc70.toml", "--sim")
 
 
 class _Parser(argparse.ArgumentParser):

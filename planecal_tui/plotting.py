@@ -1,0 +1,141 @@
+"""The plotting adapter: the one module that talks to plotext (5.x).
+
+Figures are plain data (`Histogram`, `Curve`, `Lines`); `render` draws one with
+plotext's ``build()`` into a string with ANSI colours, which the `PlotView`
+widget turns into rich text at whatever size it has. plotext keeps its figure
+in module state, so figures are drawn only from Textual's thread.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import plotext as plt
+
+#: Below this many cells a plot is unreadable; the widget says so instead.
+MIN_WIDTH, MIN_HEIGHT = 24, 7
+
+
+@dataclass(frozen=True, eq=False)
+class Histogram:
+    """A histogram of finite values.
+
+    Attributes
+    ----------
+    values : ndarray, shape (n,)
+    bins : int
+    """
+
+    values: np.ndarray
+    bins: int = 20
+
+    def draw(self):
+        values = np.asarray(self.values, dtype=float)
+        values = values[np.isfinite(values)]
+        if not len(values):
+            return False
+        counts, edges = np.histogram(values, bins=self.bins)
+        centres = (edges[:-1] + edges[1:]) / 2
+        plt.bar(centres.tolist(), counts.tolist(), width=1.0, marker="hd")
+        ticks = np.linspace(edges[0], edges[-1], 4)
+        plt.xticks(ticks.tolist(), [_tick(t, ticks) for t in ticks])
+        return True
+
+
+@dataclass(frozen=True, eq=False)
+class Curve:
+    """A line through points, optionally on a logarithmic y axis.
+
+    Attributes
+    ----------
+    x, y : ndarray, shape (n,)
+    xlabel : str
+    log_y : bool
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    xlabel: str
+    log_y: bool = False
+
+    def draw(self):
+        x = np.asarray(self.x, dtype=float)
+        y = np.asarray(self.y, dtype=float)
+        keep = np.isfinite(x) & np.isfinite(y) & ((y > 0) if self.log_y else True)
+        if not keep.any():
+            return False
+        if self.log_y:
+            plt.yscale("log")
+        plt.plot(x[keep].tolist(), y[keep].tolist(), marker="braille")
+        plt.scatter(x[keep].tolist(), y[keep].tolist(), marker="dot")
+        plt.xlabel(self.xlabel)
+        return True
+
+
+@dataclass(frozen=True, eq=False)
+class Lines:
+    """Several labelled series over one x, optionally on a logarithmic y axis.
+
+    Attributes
+    ----------
+    x : ndarray, shape (n,)
+    ys : ndarray, shape (n_series, n)
+    labels : list of str
+    xlabel : str
+    log_y : bool
+    """
+
+    x: np.ndarray
+    ys: np.ndarray
+    labels: list
+    xlabel: str
+    log_y: bool = False
+
+    def draw(self):
+        x = np.asarray(self.x, dtype=float)
+        drawn = False
+        if self.log_y:
+            plt.yscale("log")
+        for y, label in zip(np.asarray(self.ys, dtype=float), self.labels):
+            keep = np.isfinite(x) & np.isfinite(y) & ((y > 0) if self.log_y else True)
+            if keep.any():
+                plt.plot(x[keep].tolist(), y[keep].tolist(), marker="braille", label=label)
+                drawn = True
+        plt.xlabel(self.xlabel)
+        return drawn
+
+
+def _tick(value, ticks):
+    """A short label: as many decimals as the tick spacing needs."""
+    step = abs(ticks[1] - ticks[0]) if len(ticks) > 1 else abs(value)
+    decimals = max(0, min(6, 1 - int(np.floor(np.log10(step))))) if step > 0 else 0
+    return f"{value:.{decimals}f}"
+
+
+def render(figure, title, width, height):
+    """Draw `figure` in a `width` x `height` cell box.
+
+    Parameters
+    ----------
+    figure : Histogram, Curve or Lines
+    title : str
+    width, height : int
+        Terminal cells.
+
+    Returns
+    -------
+    str or None
+        plotext's output with ANSI colours; None when the box is too small or
+        the figure has no finite data.
+    """
+    if width < MIN_WIDTH or height < MIN_HEIGHT:
+        return None
+    plt.clear_figure()
+    plt.theme("pro")
+    plt.plotsize(width, height)
+    plt.title(title)
+    drawn = figure.draw()
+    text = plt.build() if drawn else None
+    plt.clear_figure()
+    return text

@@ -1,0 +1,25 @@
+"""The app's widgets, one per module, each styled by the ``.tcss`` beside it."""
+
+from .cell_settings import CellSettings
+from .cell_state import CellState
+from .joint_readout import JointReadout
+from .parameter_table import ParameterTable
+from .plot_view import PlotView
+from .result_summary import ResultSummary
+from .run_progress import RunProgress
+from .safety_banner import SafetyBanner
+from .sample_table import SampleTable
+from .zero_table import ZeroTable
+
+__all__ = [
+    "CellSettings",
+    "CellState",
+    "JointReadout",
+    "ParameterTable",
+    "PlotView",
+    "ResultSummary",
+    "RunProgress",
+    "SafetyBanner",
+    "SampleTable",
+    "ZeroTable",
+]

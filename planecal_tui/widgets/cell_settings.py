@@ -1,0 +1,121 @@
+"""`CellSettings`: where the cell is (RT host and ports, laser port and baud)."""
+
+from __future__ import annotations
+
+from rich.text import Text
+from textual.containers import Horizontal, Vertical
+from textual.message import Message
+from textual.widgets import Button, Checkbox, Input, Label, Static
+
+from planecal_core.hal import parse_laser_spec, parse_robot_spec
+
+from ..css import stylesheet
+from ..fields import FieldError, read_number
+from ..session import CellChoice
+
+FIELDS = (
+    ("seed", "Seed"),
+    ("rt_host", "RT host"),
+    ("rt_port", "RT port"),
+    ("local_port", "Local port"),
+    ("laser_port", "Laser port"),
+    ("laser_baud", "Baud"),
+)
+
+
+class CellSettings(Vertical):
+    """The settings of seed 7.3.1: the cell's addresses and a laser read test."""
+
+    DEFAULT_CSS = stylesheet(__file__)
+
+    class Connect(Message):
+        """The operator asks to (re)connect to `choice`."""
+
+        def __init__(self, choice):
+            super().__init__()
+            self.choice = choice
+
+    class LaserTest(Message):
+        """The operator asks for one laser reading."""
+
+    def compose(self):
+        yield Checkbox("Simulated cell", value=True, id="simulated", compact=True)
+        for key, label in FIELDS:
+            with Horizontal(classes="row"):
+                yield Label(label, classes="label")
+                yield Input(id=key, compact=True)
+        with Horizontal(classes="row buttons"):
+            yield Button("Connect", id="connect", compact=True)
+            yield Button("Laser read test", id="laser-test", compact=True)
+        yield Static("", id="settings-result")
+
+    def fill(self, choice, connection):
+        """Show `choice`, the profile's ``[connection]`` filling what it leaves open.
+
+        Parameters
+        ----------
+        choice : CellChoice
+        connection : dict
+            The profile's ``[connection]`` section.
+        """
+        values = {k: str(connection[k]) for k in ("rt_host", "rt_port", "local_port", "laser_port", "laser_baud")}
+        values["seed"] = "" if choice.seed is None else str(choice.seed)
+        if not choice.simulated:
+            robot = parse_robot_spec(choice.robot)
+            laser = parse_laser_spec(choice.laser)
+            values.update(rt_host=robot.host, rt_port=str(robot.port), local_port=str(robot.local_port),
+                          laser_port=laser.url, laser_baud=str(laser.baud))
+        for key, value in values.items():
+            self.query_one(f"#{key}", Input).value = value
+        self.query_one("#simulated", Checkbox).value = choice.simulated
+        self._enable()
+
+    def choice(self, period):
+        """The `CellChoice` the fields describe.
+
+        Raises
+        ------
+        FieldError
+        """
+        field = self.query_one
+        if field("#simulated", Checkbox).value:
+            seed = field("#seed", Input).value.strip()
+            if seed:
+                read_number(field("#seed", Input), "Seed", "a whole number >= 0", int, lambda v: v >= 0)
+            return CellChoice(robot=f"sim:{seed}" if seed else "sim", period=period)
+        host = field("#rt_host", Input).value.strip()
+        laser = field("#laser_port", Input).value.strip()
+        if not host:
+            raise FieldError("RT host: expected the RT system's address, got nothing")
+        if not laser:
+            raise FieldError("Laser port: expected a serial device such as /dev/ttyUSB0, got nothing")
+        rt_port = read_number(field("#rt_port", Input), "RT port", "a port from 1 to 65535", int,
+                              lambda v: 0 < v < 65536)
+        local_port = read_number(field("#local_port", Input), "Local port", "a port from 0 (any free one) to 65535",
+                                 int, lambda v: 0 <= v < 65536)
+        baud = read_number(field("#laser_baud", Input), "Baud", "a positive whole number", int, lambda v: v > 0)
+        # A pyserial URL (socket://, rfc2217://) carries its own options.
+        laser = laser if "://" in laser else f"serial://{laser}?baud={baud}"
+        return CellChoice(robot=f"udp://{host}:{rt_port}?local_port={local_port}", laser=laser)
+
+    def say(self, text):
+        self.query_one("#settings-result", Static).update(Text(text))
+
+    def _enable(self):
+        simulated = self.query_one("#simulated", Checkbox).value
+        for key, _ in FIELDS:
+            self.query_one(f"#{key}", Input).disabled = simulated != (key == "seed")
+
+    def on_checkbox_changed(self, event):
+        event.stop()
+        self._enable()
+
+    def on_button_pressed(self, event):
+        event.stop()
+        if event.button.id == "laser-test":
+            self.post_message(self.LaserTest())
+            return
+        try:
+            self.post_message(self.Connect(self.choice(self.app.session.cell.period)))
+        except FieldError as exc:
+            self.say(str(exc))

@@ -1,0 +1,37 @@
+"""`ResultSummary`: the optimization's outcome in a few lines."""
+
+from __future__ import annotations
+
+from rich.text import Text
+from textual.widgets import Static
+
+from ..css import stylesheet
+
+
+class ResultSummary(Static):
+    """Model error before and after, iterations, outliers, bad reads, warnings."""
+
+    DEFAULT_CSS = stylesheet(__file__)
+
+    def show(self, result):
+        """Summarize a `CalibrationResult` (None: an empty summary)."""
+        if result is None:
+            self.update(Text("Open a sample file (ctrl+o), then run the optimization (ctrl+r).", style="dim"))
+            return
+        rms0, max0 = result.residual_stats(initial=True)
+        rms, mx = result.residual_stats()
+        text = Text()
+        text.append(result.reason + "\n", style="bold green" if result.success else "bold red")
+        text.append(f"max |model error| {max0:.4f} mm -> {mx:.4f} mm   (rms {rms0:.4f} -> {rms:.4f} mm)\n")
+        text.append(
+            f"iterations {result.iterations}   samples used {result.samples_used}   "
+            f"outliers eliminated {len(result.outlier_rows)}   bad reads {result.bad_reads}"
+        )
+        if result.outlier_rows:
+            text.append(f"\noutlier rows: {', '.join(map(str, result.outlier_rows))}")
+        for u in result.unidentifiable:
+            text.append(f"\nnot identifiable: {u.message()}", style="yellow")
+        for warning in result.warnings:
+            if not any(warning == u.message() for u in result.unidentifiable):
+                text.append(f"\nwarning: {warning}", style="yellow")
+        self.update(text)

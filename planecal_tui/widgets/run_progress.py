@@ -1,0 +1,31 @@
+"""`RunProgress`: how far a move or sampling run is, and its ETA."""
+
+from __future__ import annotations
+
+from textual.containers import Vertical
+from textual.widgets import Label, ProgressBar
+
+from ..css import stylesheet
+
+
+class RunProgress(Vertical):
+    """A progress bar over the plan's targets and a line of counts and ETA."""
+
+    DEFAULT_CSS = stylesheet(__file__)
+
+    def compose(self):
+        yield ProgressBar(total=1, show_eta=False, id="bar")
+        yield Label("no run yet", id="progress-text")
+
+    def show(self, done, total, eta_s, samples=0, bad_reads=0, reads_laser=True):
+        """Update from a run's snapshot (eta in s)."""
+        minutes, seconds = divmod(int(round(eta_s)), 60)
+        key = (done, total, minutes, seconds, samples, bad_reads, reads_laser)
+        if key == getattr(self, "_shown", None):
+            return
+        self._shown = key
+        self.query_one(ProgressBar).update(total=max(total, 1), progress=done)
+        text = f"{done}/{total} poses"
+        if reads_laser:
+            text += f" · {samples} samples · {bad_reads} bad reads"
+        self.query_one("#progress-text", Label).update(f"{text} · ETA {minutes}:{seconds:02d}")

@@ -1,0 +1,22 @@
+"""`SampleTable`: the samples of the run, filling as they arrive."""
+
+from __future__ import annotations
+
+from rich.text import Text
+
+from ..css import stylesheet
+from .row_table import RowTable
+
+
+class SampleTable(RowTable):
+    """One row per sample as written to the file; bad reads in red."""
+
+    DEFAULT_CSS = stylesheet(__file__)
+    COLUMNS = ("#", "q1", "q2", "q3", "q4", "q5", "q6", "Dm mm", "plane")
+
+    def add_sample(self, row):
+        """Append a `planecal_core.sampling.SampleRow` and keep it in view."""
+        distance = Text("bad read", style="bold red") if row.distance_mm is None else Text(
+            f"{row.distance_mm:.5f}", justify="right")
+        self.add_row(str(row.index), *(str(int(c)) for c in row.counts), distance, str(row.plane))
+        self.move_cursor(row=self.row_count - 1)

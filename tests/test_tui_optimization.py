@@ -1,0 +1,148 @@
+"""The optimization screen, driven with keys as the operator would."""
+
+import json
+import shutil
+
+import numpy as np
+from textual.widgets import DataTable, Input, OptionList, Static
+
+from planecal_core import load_profile
+from planecal_tui import make_app
+from planecal_tui.screens import OptimizationScreen, PathDialog
+from planecal_tui.widgets import PlotView
+
+from conftest import ROOT
+from tui_support import message, settle, type_into
+
+PROFILE = ROOT / "profiles" / "nachi_mc70.toml"
+SAMPLES = ROOT / "examples" / "mc70_samples.txt"
+
+
+async def open_file(app, pilot, path):
+    await pilot.press("ctrl+o")
+    assert isinstance(app.screen, PathDialog)
+    await type_into(pilot, str(path))
+    await pilot.press("enter")
+    await settle(pilot)
+
+
+async def test_run_and_save_recovers_the_truth(tmp_path, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    app = make_app(profile=PROFILE, save_dir=tmp_path, sample_dir=SAMPLES.parent, start="optimization")
+    async with app.run_test(size=(100, 30)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, OptimizationScreen)
+        await open_file(app, pilot, "examples/mc70_samples.txt")
+        assert "120 samples" in message(app)
+        assert screen.query_one("#plot-distances", PlotView).figure is not None
+        await pilot.press("ctrl+r")
+        await settle(pilot)
+        result = screen.result
+        assert result is not None and result.success
+        table = screen.query_one("#parameters", DataTable)
+        assert table.row_count == len(result.names)
+        std_column = [str(table.get_row_at(i)[5]) for i in range(table.row_count)]
+        assert std_column[0] == f"{result.std[0] * 1e3:.4g}"
+        history = [h.max_abs_error * 1e3 for h in result.history]
+        np.testing.assert_allclose(screen.query_one("#plot-convergence", PlotView).figure.y, history)
+        assert history[-1] < history[0]
+
+        await pilot.press("ctrl+s")
+        dialog = app.screen
+        assert isinstance(dialog, PathDialog)
+        assert dialog.query_one(Input).value == str(tmp_path / "nachi_mc70-calibrated.toml")
+        await pilot.press("enter")
+        await pilot.pause()
+        assert "Calibrated profile written to" in message(app)
+        zeros = screen.query_one("#zero-table", DataTable)
+        row = zeros.get_row("q2")
+        assert str(row[3]) == str(result.encoder_zero_counts[1]) and str(row[4]) == result.encoder_zero_hex[1]
+
+    saved = load_profile(tmp_path / "nachi_mc70-calibrated.toml")
+    truth = json.loads((ROOT / "examples" / "mc70_truth.json").read_text())
+    joints = [j - 1 for j in result.joints]
+    error = np.abs(saved.zero - np.array(truth["encoder_zero_counts"]))[joints]
+    assert np.all(error <= 3 * result.encoder_zero_std[joints]), (error, result.encoder_zero_std[joints])
+
+
+async def test_malformed_sample_file_is_a_message_and_the_app_goes_on(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    lines = SAMPLES.read_text().splitlines()
+    lines[5] = lines[5].replace("\t", "\tx", 1)
+    (tmp_path / "bad.txt").write_text("\n".join(lines) + "\n")
+    shutil.copy(SAMPLES, tmp_path / "good.txt")
+    app = make_app(profile=PROFILE, sample_dir=tmp_path, start="optimization")
+    async with app.run_test(size=(100, 30)) as pilot:
+        await open_file(app, pilot, "bad.txt")
+        assert "bad.txt:6: column 2 (q2): expected an integer encoder count, got 'x8378602'" in message(app)
+        await pilot.press("ctrl+r")
+        await settle(pilot)
+        assert app.screen.result is None
+        assert "expected an integer encoder count" in message(app)
+        await open_file(app, pilot, "good.txt")
+        await pilot.press("ctrl+r")
+        await settle(pilot)
+        assert app.screen.result.success
+
+
+async def test_bad_control_values_are_named():
+    app = make_app(profile=PROFILE, samples=SAMPLES, start="optimization")
+    async with app.run_test(size=(100, 30)) as pilot:
+        for field, value, expected in [
+            ("outlier_sigma", "abc", "Outlier threshold: expected a number of standard deviations >= 0 (0 = off), "
+                                     "got 'abc'"),
+            ("improvement_limit", "-1", "Improvement limit: expected a number >= 0, got '-1'"),
+            ("max_iterations", "2.5", "Max iterations: expected a positive whole number, got '2.5'"),
+        ]:
+            app.screen.query_one(f"#{field}", Input).focus()
+            await type_into(pilot, value)
+            await pilot.press("ctrl+r")
+            await settle(pilot)
+            assert message(app) == expected
+            assert app.screen.result is None
+            await type_into(pilot, "4")
+
+
+async def test_outliers_off_and_max_iterations_reach_the_solver(tmp_path):
+    app = make_app(profile=PROFILE, samples=SAMPLES, start="optimization")
+    async with app.run_test(size=(100, 30)) as pilot:
+        app.screen.query_one("#outlier_sigma", Input).focus()
+        await type_into(pilot, "0")
+        app.screen.query_one("#max_iterations", Input).focus()
+        await type_into(pilot, "1")
+        await pilot.press("enter")
+        await settle(pilot)
+        result = app.screen.result
+        assert result.iterations == 1 and not result.converged
+
+
+async def test_the_file_just_sampled_is_offered_first(tmp_path):
+    sampled = tmp_path / "run1.txt"
+    shutil.copy(SAMPLES, sampled)
+    app = make_app(profile=PROFILE, sample_dir=tmp_path, start="optimization")
+    async with app.run_test(size=(100, 30)) as pilot:
+        app.session.last_samples = sampled
+        await pilot.press("ctrl+o")
+        dialog = app.screen
+        options = dialog.query_one("#suggestions", OptionList)
+        assert "just sampled" in str(options.get_option_at_index(0).prompt)
+        options.focus()
+        await pilot.press("down", "enter")
+        await settle(pilot)
+        assert app.screen.query_one("#samples", Input).value == str(sampled)
+        assert "120 samples" in message(app)
+
+
+async def test_open_dialog_refuses_a_missing_file_and_escape_cancels(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    app = make_app(profile=PROFILE, sample_dir=tmp_path, start="optimization")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("ctrl+o")
+        await type_into(pilot, "nope.txt")
+        await pilot.press("enter")
+        dialog = app.screen
+        assert isinstance(dialog, PathDialog)
+        assert "no such file" in str(dialog.query_one("#problem", Static).render())
+        await pilot.press("escape")
+        assert isinstance(app.screen, OptimizationScreen)
+        assert app.screen.query_one("#samples", Input).value == ""

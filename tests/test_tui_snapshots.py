@@ -1,0 +1,106 @@
+"""SVG snapshots of every screen at 80x24 and 120x40 (tests/__snapshots__).
+
+Refresh them after a deliberate change of the look with
+``pytest tests/test_tui_snapshots.py --snapshot-update`` and copy the ones
+the user guide shows with ``python tests/test_tui_snapshots.py``.
+"""
+
+import shutil
+import sys
+
+import pytest
+
+from planecal_tui import CellChoice, make_app
+from planecal_tui.screens.sampling import POLL_PERIOD
+
+from conftest import ROOT
+from tui_support import settle, wait_until
+
+SIZES = [(80, 24), (120, 40)]
+
+
+@pytest.fixture
+def home(tmp_path, monkeypatch):
+    """A working folder with the shipped profiles and a user folder, at fixed names."""
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.delenv("XDG_CONFIG_HOME", raising=False)
+    monkeypatch.chdir(tmp_path)
+    shutil.copytree(ROOT / "profiles", tmp_path / "profiles", ignore=lambda d, names: [
+        n for n in names if n not in ("nachi_mc70.toml", "ur5.toml")])
+    user = tmp_path / ".config" / "planecal" / "profiles"
+    user.mkdir(parents=True)
+    shutil.copy(ROOT / "profiles" / "ur5.toml", user / "lab_ur5.toml")
+    shutil.copytree(ROOT / "examples", tmp_path / "examples")
+    return tmp_path
+
+
+async def still(pilot):
+    """No focused text field: a blinking cursor would make the picture vary."""
+    pilot.app.screen.set_focus(None)
+    await pilot.pause()
+
+
+@pytest.mark.parametrize("size", SIZES, ids=lambda s: f"{s[0]}x{s[1]}")
+def test_profiles(snap_compare, home, size):
+    assert snap_compare(make_app(), terminal_size=size, press=["down"])
+
+
+# Every screen at both sizes; the other tabs at 80x24 only.
+@pytest.mark.parametrize("tab, size", [("results", (80, 24)), ("results", (120, 40)), ("plots", (80, 24)),
+                                       ("plots", (120, 40)), ("zeros", (80, 24))],
+                         ids=lambda v: f"{v[0]}x{v[1]}" if isinstance(v, tuple) else v)
+def test_optimization(snap_compare, home, size, tab):
+    app = make_app(profile="profiles/nachi_mc70.toml", samples="examples/mc70_samples.txt", start="optimization")
+
+    async def run(pilot):
+        await pilot.press("ctrl+r")
+        await settle(pilot)
+        pilot.app.screen.query_one("#tabs").active = tab
+        await still(pilot)
+
+    assert snap_compare(app, terminal_size=size, run_before=run)
+
+
+@pytest.mark.parametrize("tab, size", [("live", (80, 24)), ("live", (120, 40)), ("settings", (80, 24))],
+                         ids=lambda v: f"{v[0]}x{v[1]}" if isinstance(v, tuple) else v)
+def test_sampling(snap_compare, home, size, tab):
+    app = make_app(profile="profiles/nachi_mc70.toml", cell=CellChoice("sim:3"))
+
+    async def connect(pilot):
+        await wait_until(pilot, lambda: pilot.app.session.link is not None, "the simulated cell")
+        pilot.app.screen.query_one("#tabs").active = tab
+        await pilot.pause(2 * POLL_PERIOD)  # one poll of the cell's state
+        await still(pilot)
+
+    assert snap_compare(app, terminal_size=size, run_before=connect)
+
+
+@pytest.mark.parametrize("size", SIZES, ids=lambda s: f"{s[0]}x{s[1]}")
+def test_analysis(snap_compare, home, size):
+    app = make_app(profile="profiles/nachi_mc70.toml", samples="examples/mc70_samples.txt", start="optimization")
+
+    async def analyse(pilot):
+        await pilot.press("ctrl+r")
+        await settle(pilot)
+        await pilot.press("f5")
+        pilot.app.screen.query_one("#sizes").value = "20,40,60"
+        pilot.app.screen.query_one("#repeats").value = "4"
+        await pilot.press("ctrl+r")
+        await wait_until(pilot, lambda: pilot.app.session.analysis is not None, "the subset analysis")
+        await still(pilot)
+
+    assert snap_compare(app, terminal_size=size, run_before=analyse)
+
+
+def copy_to_docs():
+    """Copy the snapshots the user guide shows into docs/images/."""
+    target = ROOT / "docs" / "images"
+    target.mkdir(exist_ok=True)
+    for svg in sorted((ROOT / "tests" / "__snapshots__" / "test_tui_snapshots").glob("*.svg")):
+        copy = target / svg.name.replace("test_", "tui_").replace("[", "_").replace("]", "")
+        shutil.copy(svg, copy)
+        print(copy.relative_to(ROOT))
+
+
+if __name__ == "__main__":
+    sys.exit(copy_to_docs())

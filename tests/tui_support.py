@@ -1,0 +1,33 @@
+"""Helpers of the TUI tests: drive the app with keys, wait on its state."""
+
+import time
+
+import pytest
+from textual.widgets import Static
+
+#: How often a wait looks at the app, s (the screens poll their runs at 10 Hz).
+LOOK_PERIOD = 0.02
+
+
+async def settle(pilot):
+    """Let running workers finish and their messages arrive."""
+    await pilot.app.workers.wait_for_complete()
+    await pilot.pause()
+
+
+async def wait_until(pilot, condition, what, timeout=30.0):
+    """Let the app run until `condition()` holds; fail naming `what` after `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            pytest.fail(f"gave up waiting for {what}")
+        await pilot.pause(LOOK_PERIOD)
+
+
+async def type_into(pilot, text):
+    """Replace the focused input's text as a user would: home, kill to end, type."""
+    await pilot.press("home", "ctrl+k", *text)
+
+
+def message(app, selector="#message"):
+    return str(app.screen.query_one(selector, Static).render())
