@@ -100,12 +100,16 @@ class CellChoice:
     timeout : float or None
         s of silence from the robot that stop the motion; None for the real
         RT system's 100 ms, or `SIM_REPLY_TIMEOUT` for the simulated cell.
+    pose_seed : int or None
+        Seeds the random poses of every plan, so that a run can be repeated;
+        None: the simulated cell's seed, or random on the real cell.
     """
 
     robot: str = "sim:0"
     laser: str | None = None
     period: float = CYCLE
     timeout: float | None = None
+    pose_seed: int | None = None
 
     @property
     def reply_timeout(self):
@@ -122,6 +126,11 @@ class CellChoice:
         """The simulated cell's seed (None for the real cell or an unseeded simulation)."""
         text = self.robot.partition(":")[2]
         return int(text) if self.simulated and text else None
+
+    @property
+    def plan_seed(self):
+        """Seed of the random poses: `pose_seed`, else the simulated cell's, else None."""
+        return self.seed if self.pose_seed is None else self.pose_seed
 
     def describe(self):
         if self.simulated:

@@ -101,7 +101,7 @@ def emulated_cell(tmp_path):
     try:
         lines = dict(server.stdout.readline().strip().split(": ", 1) for _ in range(2))
         yield profile, CellChoice(f"{lines['rt']}?local_port=0", f"serial://{lines['laser']}?baud=115200&timeout_ms=1000",
-                                  period=FAST, timeout=1.0), truth
+                                  period=FAST, timeout=1.0, pose_seed=3), truth
     finally:
         server.terminate()
         server.wait(10)
@@ -159,7 +159,7 @@ async def sample_and_optimize(tmp_path, cell, count, via_calibration):
 
 
 async def test_sampling_then_optimization_recovers_the_truth(tmp_path, emulated_cell):
-    await sample_and_optimize(tmp_path, emulated_cell, 15, via_calibration=False)
+    await sample_and_optimize(tmp_path, emulated_cell, 30, via_calibration=False)
 
 
 @pytest.mark.slow

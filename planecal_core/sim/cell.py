@@ -54,6 +54,9 @@ class SimCell:
         self.profile = profile
         self.truth = truth if truth is not None else make_truth(profile, seed)
         self.rng = np.random.default_rng(None if seed is None else seed + 1)
+        # The laser's noise has a stream of its own: how many readings a stable
+        # read takes depends on timing, and must not shift the poses' errors.
+        self.laser_rng = np.random.default_rng(None if seed is None else [seed, 2])
         self.joint_noise = joint_noise
         self.laser_noise_mm = laser_noise_mm
         start = np.rint(profile.zero if start_counts is None else start_counts).astype(np.int64)
@@ -171,4 +174,4 @@ class SimCell:
         """One laser measurement, mm with noise, or None out of range."""
         with self._lock:
             d = self.distance_mm()
-            return None if d is None else d + self.rng.normal(0.0, self.laser_noise_mm)
+            return None if d is None else d + self.laser_rng.normal(0.0, self.laser_noise_mm)

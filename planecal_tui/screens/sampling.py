@@ -182,8 +182,8 @@ class SamplingScreen(Screen):
             self._say(str(exc), error=True)
             return
         self.plan_count += 1
-        # The simulated cell plans reproducibly from its seed; the real one at random.
-        seed = None if session.cell.seed is None else [session.cell.seed, self.plan_count]
+        # A seeded cell plans reproducibly; the real one at random unless asked.
+        seed = None if session.cell.plan_seed is None else [session.cell.plan_seed, self.plan_count]
         self._forget_plan("Generating the path ...")
         self._make_plan(kind, options, seed)
 
