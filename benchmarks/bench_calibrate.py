@@ -39,14 +39,14 @@ def main():
     truth = make_truth(profile, rng)
     samples = make_samples(profile, truth, rng, 150)
 
-    ours_s, result = best_of(lambda: calibrate(profile, samples, eliminate_outliers=False), 20)
+    ours_s, result = best_of(lambda: calibrate(profile, samples, eliminate_outliers=False), 50)
     ours_cost = 0.5 * float(np.sum(result.residuals**2))
 
     model = SystemModel.from_profile(profile)
     a = actuators_from_counts(samples.counts, profile.zero, profile.gain)
     x0 = model.initial_parameters(profile)
     fun = lambda x: model.distances(x, a, samples.planes) - samples.distances  # noqa: E731
-    base_s, base = best_of(lambda: least_squares(fun, x0, method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12), 3)
+    base_s, base = best_of(lambda: least_squares(fun, x0, method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12), 15)
 
     print(f"150 samples, 3 planes, {model.layout.size} parameters")
     print(f"  planecal calibrate : {ours_s * 1e3:8.2f} ms  cost {ours_cost:.6e}  iterations {result.iterations}")

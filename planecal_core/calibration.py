@@ -8,11 +8,12 @@ to enter into the controller.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from .plane import point_normal_from_n_tilde
-from .solver import fit_samples
+from .solver import correlation_from_covariance, fit_samples
 
 
 @dataclass
@@ -26,7 +27,7 @@ class CalibrationResult:
     initial, parameters, corrections, std : ndarray, shape (n_params,)
         Joint offsets in rad, sensor origin in m, angles in rad, plane
         vectors in 1/m.
-    correlation : ndarray, shape (n_params, n_params)
+    covariance, correlation : ndarray, shape (n_params, n_params)
     singular_values : ndarray, shape (n_free,)
         Of the column-scaled Jacobian.
     encoder_zero : ndarray, shape (6,)
@@ -44,7 +45,7 @@ class CalibrationResult:
     initial: np.ndarray
     parameters: np.ndarray
     std: np.ndarray
-    correlation: np.ndarray
+    covariance: np.ndarray
     singular_values: np.ndarray
     condition_number: float
     encoder_zero: np.ndarray
@@ -62,9 +63,23 @@ class CalibrationResult:
     history: list
     unidentifiable: list
     profile: object = None
-    calibrated_profile: object = None
+    layout: object = None
     samples: object = None
     joints: tuple = ()
+
+    @property
+    def correlation(self):
+        free = np.array([name not in {u.name for u in self.unidentifiable} for name in self.names])
+        return correlation_from_covariance(self.covariance, free)
+
+    @cached_property
+    def calibrated_profile(self):
+        """The profile with the calibrated zero references, sensor and planes."""
+        lay = self.layout
+        x = self.parameters
+        calibrated = self.profile.with_calibration(self.encoder_zero, x[lay.origin], x[lay.phi], lay.n_tildes(x))
+        calibrated.joints = lay.joints
+        return calibrated
 
     @property
     def corrections(self):
@@ -170,14 +185,12 @@ def calibrate(profile, samples, joints=None, **options):
     deltas = lay.offsets(fit.x)
     delta_std = lay.offsets(fit.std)
     zero = profile.zero - profile.gain * deltas
-    calibrated = profile.with_calibration(zero, fit.x[lay.origin], fit.x[lay.phi], lay.n_tildes(fit.x))
-    calibrated.joints = lay.joints
     return CalibrationResult(
         names=lay.names,
         initial=fit.x0,
         parameters=fit.x,
         std=fit.std,
-        correlation=fit.correlation,
+        covariance=fit.covariance,
         singular_values=fit.singular_values,
         condition_number=fit.condition_number,
         encoder_zero=zero,
@@ -195,7 +208,7 @@ def calibrate(profile, samples, joints=None, **options):
         history=fit.history,
         unidentifiable=fit.unidentifiable,
         profile=profile,
-        calibrated_profile=calibrated,
+        layout=lay,
         samples=samples,
         joints=lay.joints,
     )

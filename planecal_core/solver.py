@@ -96,7 +96,7 @@ class Fit:
     x0 : ndarray, shape (n_params,)
     std : ndarray, shape (n_params,)
         1-sigma from ``s^2 (J^T J)^-1``; 0 for frozen parameters.
-    covariance, correlation : ndarray, shape (n_params, n_params)
+    covariance : ndarray, shape (n_params, n_params)
     singular_values : ndarray, shape (n_free,)
         Of the column-scaled Jacobian at the solution.
     free : ndarray, shape (n_params,), bool
@@ -112,7 +112,6 @@ class Fit:
     x0: np.ndarray
     std: np.ndarray
     covariance: np.ndarray
-    correlation: np.ndarray
     singular_values: np.ndarray
     free: np.ndarray
     used: np.ndarray
@@ -126,9 +125,34 @@ class Fit:
     unidentifiable: list = field(default_factory=list)
 
     @property
+    def correlation(self):
+        """Correlation matrix, shape (n_params, n_params); 0 rows for frozen parameters."""
+        return correlation_from_covariance(self.covariance, self.free)
+
+    @property
     def condition_number(self):
         s = self.singular_values
         return float(s[0] / s[-1]) if len(s) and s[-1] > 0 else float("inf")
+
+
+def correlation_from_covariance(covariance, free):
+    """Correlation matrix of a covariance whose frozen rows and columns are 0.
+
+    Parameters
+    ----------
+    covariance : ndarray, shape (n_params, n_params)
+    free : ndarray, shape (n_params,), bool
+
+    Returns
+    -------
+    ndarray, shape (n_params, n_params)
+    """
+    std = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
+    outer = np.outer(std, std)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        correlation = np.where(outer > 0, covariance / outer, 0.0)
+    np.fill_diagonal(correlation, np.where(free, 1.0, 0.0))
+    return correlation
 
 
 def _scaled_svd(J):
@@ -151,6 +175,7 @@ class _Linearization:
     eigenvalues: np.ndarray  # (n_free,), the squared singular values, descending
     vectors: np.ndarray      # (n_free, n_free), columns
     projection: np.ndarray   # (n_free,), V^T Js^T r
+    _gauss_newton: np.ndarray | None = None
 
     @classmethod
     def at(cls, J, r):
@@ -175,11 +200,15 @@ class _Linearization:
 
     def step(self, damping=0.0):
         """Parameter step (unscaled) for a Levenberg-Marquardt damping, shape (n_free,)."""
+        if damping == 0.0:
+            if self._gauss_newton is None:
+                self._gauss_newton = (self.vectors @ (self._inverse(0.0) * self.projection)) / self.scale
+            return self._gauss_newton
         return (self.vectors @ (self._inverse(damping) * self.projection)) / self.scale
 
     def predicted_decrease(self):
         """Cost decrease a full Gauss-Newton step promises (linear model)."""
-        return float(self.projection**2 @ self._inverse(0.0))
+        return float((self.step() * self.scale) @ (self.vectors @ self.projection))
 
     def covariance(self, s2):
         """``s^2 (J^T J)^-1`` of the free parameters."""
@@ -338,12 +367,8 @@ def identify(
     covariance = np.zeros((n_params, n_params))
     covariance[np.ix_(free, free)] = lin.covariance(float(r[used] @ r[used]) / dof)
     std = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        correlation = np.where(np.outer(std, std) > 0, covariance / np.outer(std, std), 0.0)
-    np.fill_diagonal(correlation, np.where(free, 1.0, 0.0))
-    S = lin.singular_values
     return Fit(
-        x=x, x0=x0, std=std, covariance=covariance, correlation=correlation, singular_values=S, free=free,
+        x=x, x0=x0, std=std, covariance=covariance, singular_values=lin.singular_values, free=free,
         used=used, residuals=r, initial_residuals=initial_residuals, iterations=iteration, converged=converged,
         success=success, reason=reason, history=history, unidentifiable=unidentifiable,
     )
