@@ -255,6 +255,13 @@ def find_unidentifiable(J, names, prefer=()):
     return free, found
 
 
+def _take(a, mask, axis=0):
+    """`a` where `mask` holds, along `axis`; `a` itself when it holds everywhere (no copy)."""
+    if mask.all():
+        return a
+    return a[mask] if axis == 0 else a[:, mask]
+
+
 def _stats(r):
     return float(np.max(np.abs(r))), float(np.sqrt(np.mean(r**2)))
 
@@ -341,8 +348,8 @@ def identify(
                 x, state, r, cost, record.damping = step
                 damping = record.damping / 10.0 if record.damping > 1e-12 * lin.eigenvalues[0] else 0.0
                 J = model.jacobian(x, state, planes)
-                lin = _Linearization.at(J[used][:, free], r[used])
-        record.max_abs_error, record.rms_error = _stats(r[used])
+                lin = _Linearization.at(_take(_take(J, used), free, axis=1), _take(r, used))
+        record.max_abs_error, record.rms_error = _stats(_take(r, used))
         history.append(record)
         if improvement >= improvement_limit and not at_floor:
             continue
@@ -361,11 +368,14 @@ def identify(
             reason = "outlier elimination left too few samples"
             break
         cost = float(r[used] @ r[used])
-        lin = _Linearization.at(J[used][:, free], r[used])
+        lin = _Linearization.at(_take(_take(J, used), free, axis=1), _take(r, used))
 
     dof = max(int(used.sum()) - int(free.sum()), 1)
-    covariance = np.zeros((n_params, n_params))
-    covariance[np.ix_(free, free)] = lin.covariance(float(r[used] @ r[used]) / dof)
+    r_used = _take(r, used)
+    covariance = lin.covariance(float(r_used @ r_used) / dof)
+    if not free.all():
+        covariance_free, covariance = covariance, np.zeros((n_params, n_params))
+        covariance[np.ix_(free, free)] = covariance_free
     std = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
     return Fit(
         x=x, x0=x0, std=std, covariance=covariance, singular_values=lin.singular_values, free=free,
@@ -383,11 +393,15 @@ def _damped_step(model, x, actuators, distances, planes, used, free, lin, cost, 
     """
     for _ in range(MAX_DAMPING_TRIES):
         x_new = x.copy()
-        x_new[free] += lin.step(damping)
+        if free.all():
+            x_new += lin.step(damping)
+        else:
+            x_new[free] += lin.step(damping)
         state = model.state(x_new, actuators, planes)
         r = distances - state.distances
-        cost_new = float(r[used] @ r[used])
-        if np.isfinite(cost_new) and cost_new < cost and np.all(state.distances[used] > 0):
+        r_used = _take(r, used)
+        cost_new = float(r_used @ r_used)
+        if np.isfinite(cost_new) and cost_new < cost and np.all(_take(state.distances, used) > 0):
             return x_new, state, r, cost_new, damping
         damping = max(damping * 10.0, 1e-6 * lin.eigenvalues[0])
     return None
