@@ -5,10 +5,8 @@ The screens read and set these; the work itself is planecal_core's.
 
 from __future__ import annotations
 
-import contextlib
 import multiprocessing
 import os
-import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +14,7 @@ from types import SimpleNamespace
 
 from planecal_core import DeviceError, PlanecalError, load_profile
 from planecal_core.hal import CYCLE, REPLY_TIMEOUT, open_cell
+from planecal_core.hal.motion_process import real_stderr
 from planecal_core.sampling import plan_for_cell
 
 PROFILE_SUFFIX = ".toml"
@@ -241,10 +240,9 @@ class Session:
             profile=link.profile, fault=None,
             motion=SimpleNamespace(status=link.motion.status, delta=link.motion.delta.copy(), period=link.motion.period),
         )
-        # Starting the pool starts processes (its own and multiprocessing's
-        # resource tracker) that inherit stderr; Textual has replaced
-        # sys.stderr with a capture that has no file descriptor.
-        with contextlib.redirect_stderr(sys.__stderr__):
+        # Starting the pool starts processes that inherit stderr, which
+        # Textual has replaced with a capture that has no file descriptor.
+        with real_stderr():
             if self._planner is None:
                 # spawn, not fork: this process has the motion loop's threads.
                 self._planner = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))

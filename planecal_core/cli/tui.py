@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import argparse
-
 from ..errors import InputError
+from ._args import number
+
+_seed = number(int, lambda v: v >= 0, "a whole-number seed >= 0")
 
 
 def add_parser(sub):
@@ -17,16 +18,6 @@ def add_parser(sub):
     p.add_argument("--laser", metavar="DEVICE", help="the laser's serial port or pyserial URL (with --rt)")
     p.add_argument("--samples", metavar="FILE", help="sample file offered first on the optimization screen")
     p.set_defaults(run=run)
-
-
-def _seed(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole-number seed, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a seed >= 0, got {text!r}")
-    return value
 
 
 def cell_from_args(args):

@@ -93,7 +93,7 @@ def _child(spec, period, reply_timeout, commands, reports):
 
 
 @contextlib.contextmanager
-def _real_stderr():
+def real_stderr():
     """A real file as sys.stderr while a process is spawned.
 
     multiprocessing hands ``sys.stderr.fileno()`` to its resource tracker; a UI
@@ -144,7 +144,7 @@ class ProcessMotionLoop(LoopWaits):
 
     def start(self, timeout=1.0):
         """Start the child and wait for the RT system's first answer."""
-        with _real_stderr():
+        with real_stderr():
             self._process.start()
         self._commands_r.close()
         self._reports_w.close()
