@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .kinematics import geometric_jacobians, link2base_transforms
+from .model import beams_from_joints
 
 
 def beam_in_base(dh, q, sensor_origin, beam):
@@ -29,9 +30,8 @@ def beam_in_base(dh, q, sensor_origin, beam):
     origin : ndarray, shape (3,)
     direction : ndarray, shape (3,)
     """
-    flange2base = link2base_transforms(dh, q[None, :])[0, -1]
-    R, p = flange2base[:3, :3], flange2base[:3, 3]
-    return R @ sensor_origin + p, R @ beam
+    origins, directions = beams_from_joints(dh, np.asarray(q, dtype=float)[None, :], sensor_origin, beam)
+    return origins[0], directions[0]
 
 
 def joints_for_beam(dh, sensor_origin, beam, origin_target, beam_target, q_seed, limits=None,

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kinematics import joint_axes, link2base_transforms
+from .kinematics import flange2base_transforms, joint_axes, link2base_transforms
 from .sensor import beam_derivative_from_phi, beam_from_phi
 
 
@@ -112,6 +112,30 @@ def actuators_from_counts(counts, zero, gain):
         rad.
     """
     return (np.asarray(counts, dtype=float) - zero) / gain
+
+
+def beams_from_joints(dh, qs, sensor_origin, beam):
+    """Beam origins and directions in the base frame (seed eq. 6.15, 6.16).
+
+    Parameters
+    ----------
+    dh : ndarray, shape (6, 4)
+    qs : ndarray, shape (n_samples, 6)
+        Joint angles, rad.
+    sensor_origin : ndarray, shape (3,)
+        Beam origin in the flange frame, m.
+    beam : ndarray, shape (3,)
+        Unit beam direction in the flange frame (`beam_from_phi`).
+
+    Returns
+    -------
+    origins : ndarray, shape (n_samples, 3)
+        m.
+    directions : ndarray, shape (n_samples, 3)
+    """
+    flange2base = flange2base_transforms(dh, qs)
+    R = flange2base[:, :3, :3]
+    return R @ sensor_origin + flange2base[:, :3, 3], R @ beam
 
 
 @dataclass

@@ -65,3 +65,16 @@ def test_layout_names_and_packing():
     x = lay.pack(np.arange(6.0), [7, 8, 9], [10, 11], [[12, 13, 14], [15, 16, 17]])
     np.testing.assert_array_equal(lay.offsets(x), [0, 1, 2, 3, 4, 0])
     np.testing.assert_array_equal(lay.n_tildes(x)[1], [15, 16, 17])
+
+
+def test_batch_beams_equal_a_loop_of_single_poses(mc70, rng):
+    from planecal_core.ik import beam_in_base
+    from planecal_core.model import beams_from_joints
+
+    qs = rng.uniform(-1, 1, (8, 6))
+    beam = beam_from_phi(mc70.sensor_phi)
+    origins, directions = beams_from_joints(mc70.dh, qs, mc70.sensor_origin, beam)
+    for q, o, z in zip(qs, origins, directions):
+        o1, z1 = beam_in_base(mc70.dh, q, mc70.sensor_origin, beam)
+        np.testing.assert_allclose(o1, o, atol=1e-15)
+        np.testing.assert_allclose(z1, z, atol=1e-15)

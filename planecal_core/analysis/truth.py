@@ -24,7 +24,7 @@ import numpy as np
 from ..encoder import joints_from_counts
 from ..errors import InputError
 from ..kinematics import flange2base_transforms
-from ..model import ParameterLayout, SystemModel, actuators_from_counts
+from ..model import ParameterLayout, SystemModel, actuators_from_counts, beams_from_joints
 from ..sensor import beam_from_phi
 
 _SHAPES = {"encoder_zero_counts": (6,), "sensor_origin": (3,), "sensor_phi": (2,), "n_tildes": (None, 3)}
@@ -87,9 +87,8 @@ class GroundTruth:
         -------
         origins, directions : ndarray, shape (n, 3)
         """
-        frames = flange2base_transforms(profile.dh, self.joints(profile, np.atleast_2d(counts)))
-        R = frames[:, :3, :3]
-        return R @ self.sensor_origin + frames[:, :3, 3], R @ beam_from_phi(self.sensor_phi)
+        return beams_from_joints(profile.dh, self.joints(profile, np.atleast_2d(counts)), self.sensor_origin,
+                                 beam_from_phi(self.sensor_phi))
 
     def distances(self, profile, counts, planes, rng=None, laser_noise=0.0):
         """True laser readings on the cell's plates (seed eq. 6.14), m.

@@ -21,8 +21,7 @@ from ..calibration import calibrate
 from ..encoder import counts_from_joints, joints_from_counts
 from ..errors import InputError
 from ..ik import joints_for_beam
-from ..kinematics import flange2base_transforms
-from ..model import SystemModel, actuators_from_counts
+from ..model import SystemModel, actuators_from_counts, beams_from_joints
 from ..plane import n_tilde_from_point_normal
 from ..sensor import beam_from_phi
 
@@ -139,10 +138,8 @@ def beam_points(profile, counts, distances):
     ndarray, shape (n, 3)
     """
     qs = joints_from_counts(np.atleast_2d(counts), profile.zero, profile.gain, profile.coupling)
-    frames = flange2base_transforms(profile.dh, qs)
-    R = frames[:, :3, :3]
-    return R @ profile.sensor_origin + frames[:, :3, 3] + np.asarray(distances)[:, None] * (
-        R @ beam_from_phi(profile.sensor_phi))
+    origins, directions = beams_from_joints(profile.dh, qs, profile.sensor_origin, beam_from_phi(profile.sensor_phi))
+    return origins + np.asarray(distances)[:, None] * directions
 
 
 def fit_plane(points):
