@@ -26,7 +26,7 @@ import numpy as np
 
 from ..kinematics import geometric_jacobians
 from ..model import SystemModel, actuators_from_counts
-from ..solver import NULL_RCOND, find_unidentifiable
+from ..solver import NULL_RCOND, correlation_from_covariance, find_unidentifiable
 
 #: Standard deviation of one reading assumed for poses without readings, m.
 #: The laser's own noise is about 2 um; joint noise and unmodelled effects
@@ -272,8 +272,7 @@ def identifiability_of_jacobian(profile, model, x, actuators, planes, J, noise):
     std = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
     inflation = np.zeros(n_params)
     inflation[free] = np.sqrt(np.clip(np.diag(scaled_inverse), 0.0, None))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        correlation = np.where(np.outer(std, std) > 0, covariance / np.outer(std, std), 0.0)
+    correlation = correlation_from_covariance(covariance, free)
     collinear = [
         (names[i], names[k], float(correlation[i, k]))
         for i in range(n_params) for k in range(i + 1, n_params)
