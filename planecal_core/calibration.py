@@ -108,10 +108,8 @@ class CalibrationResult:
         """The result as the JSON object of ``planecal calibrate --json``."""
         rms, mx = self.residual_stats()
         rms0, mx0 = self.residual_stats(initial=True)
-        n_planes = len(self.calibrated_profile.planes)
         planes = []
-        for k in range(n_planes):
-            n_tilde = self.parameters[self.names.index(f"plane{k + 1}.n_x") :][:3]
+        for k, n_tilde in enumerate(self.layout.n_tildes(self.parameters)):
             point, normal = point_normal_from_n_tilde(n_tilde)
             planes.append({
                 "n_tilde": n_tilde.tolist(),
@@ -139,8 +137,8 @@ class CalibrationResult:
             "encoder_zero_std_counts": self.encoder_zero_std.tolist(),
             "planes": planes,
             "sensor": {
-                "origin": self.parameters[self.names.index("sensor.o_x") :][:3].tolist(),
-                "phi": self.parameters[self.names.index("sensor.phi_y") :][:2].tolist(),
+                "origin": self.parameters[self.layout.origin].tolist(),
+                "phi": self.parameters[self.layout.phi].tolist(),
             },
             "parameters": [
                 {
