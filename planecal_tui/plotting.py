@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import plotext as plt
 
+from planecal_core.report_text import histogram_counts
+
 #: Below this many cells a plot is unreadable; the widget says so instead.
 MIN_WIDTH, MIN_HEIGHT = 24, 7
 
@@ -31,11 +33,9 @@ class Histogram:
     bins: int = 20
 
     def draw(self):
-        values = np.asarray(self.values, dtype=float)
-        values = values[np.isfinite(values)]
-        if not len(values):
+        if not np.isfinite(np.asarray(self.values, dtype=float)).any():
             return False
-        counts, edges = np.histogram(values, bins=self.bins)
+        counts, edges = histogram_counts(self.values, bins=self.bins)
         centres = (edges[:-1] + edges[1:]) / 2
         plt.bar(centres.tolist(), counts.tolist(), width=1.0, marker="hd")
         ticks = np.linspace(edges[0], edges[-1], 4)
