@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .kinematics import flange2base_transforms, joint_axes, link2base_transforms
+from .plane import distances_to_plane
 from .sensor import beam_derivative_from_phi, beam_from_phi
 
 
@@ -216,11 +217,7 @@ class SystemModel:
         origins = R @ x[lay.origin] + frames[:, -1, :3, 3]
         beams = R @ beam_from_phi(x[lay.phi])
         n_tildes = lay.n_tildes(x)[planes]
-        numer = 1.0 - np.einsum("ij,ij->i", n_tildes, origins)
-        denom = np.einsum("ij,ij->i", n_tildes, beams)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            distances = numer / denom
-        return BeamState(frames, origins, beams, n_tildes, distances)
+        return BeamState(frames, origins, beams, n_tildes, distances_to_plane(n_tildes, origins, beams))
 
     def distances(self, x, actuators, planes):
         """Predicted distances, shape (n_samples,), m (eq. 6.14)."""
