@@ -7,6 +7,7 @@ The public API::
     result = calibrate(profile, samples)
     result.to_dict()
     poses = load_poses("poses.txt", profile)   # .counts, .planes: poses to sample
+    profile.sampling.buffer_size, profile.planes[0].n_tilde   # frozen sections, plates
 """
 
 from .calibration import CalibrationResult, calibrate
@@ -14,8 +15,8 @@ from .encoder import counts_from_joints, joints_from_counts
 from .errors import DeviceError, InputError, ModelError, PlanecalError
 from .kinematics import flange2base, flange2base_transforms, geometric_jacobians
 from .model import ParameterLayout, SystemModel, actuators_from_counts
-from .plane import n_tilde_from_point_normal, point_normal_from_n_tilde
-from .profile import Plane, Profile, load_profile, save_profile
+from .plane import Plate, distances_to_plane, n_tilde_from_point_normal, point_normal_from_n_tilde
+from .profile import Profile, load_profile, save_profile
 from .samples import PoseSet, SampleSet, SampleWriter, load_poses, load_samples, save_poses
 from .sensor import beam_from_phi
 
@@ -26,7 +27,7 @@ __all__ = [
     "ModelError",
     "ParameterLayout",
     "PlanecalError",
-    "Plane",
+    "Plate",
     "PoseSet",
     "Profile",
     "SampleSet",
@@ -36,6 +37,7 @@ __all__ = [
     "beam_from_phi",
     "calibrate",
     "counts_from_joints",
+    "distances_to_plane",
     "flange2base",
     "flange2base_transforms",
     "geometric_jacobians",

@@ -77,9 +77,8 @@ class CalibrationResult:
         """The profile with the calibrated zero references, sensor and planes."""
         lay = self.layout
         x = self.parameters
-        calibrated = self.profile.with_calibration(self.encoder_zero, x[lay.origin], x[lay.phi], lay.n_tildes(x))
-        calibrated.joints = lay.joints
-        return calibrated
+        return self.profile.with_calibration(self.encoder_zero, x[lay.origin], x[lay.phi], lay.n_tildes(x),
+                                             joints=lay.joints)
 
     @property
     def corrections(self):
@@ -175,8 +174,9 @@ def calibrate(profile, samples, joints=None, **options):
     -------
     CalibrationResult
     """
-    defaults = profile.section("calibration")
-    settings = {k: defaults[k] for k in ("max_iterations", "improvement_limit", "outlier_sigma", "eliminate_outliers")}
+    defaults = profile.calibration
+    settings = {k: getattr(defaults, k) for k in ("max_iterations", "improvement_limit", "outlier_sigma",
+                                                  "eliminate_outliers")}
     settings.update({k: v for k, v in options.items() if v is not None})
     model, fit = fit_samples(profile, samples, joints, **settings)
     lay = model.layout

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from synthetic import make_samples, make_truth, write_samples
 
-from planecal_core import Plane
+from planecal_core import Plate
 from planecal_core.analysis import GroundTruth, identifiability
 from planecal_core.analysis.planning import compare_designs, plan_poses, simulated_spread
 from planecal_core.cli import main
@@ -19,7 +19,7 @@ LASER_NOISE = 2e-6
 
 def plate(point, normal, x_axis):
     n = np.array(normal, float)
-    return Plane(n / np.linalg.norm(n), np.array(point, float), "", np.array(x_axis, float), np.array([0.35, 0.25]))
+    return Plate(n / np.linalg.norm(n), np.array(point, float), "", np.array(x_axis, float), np.array([0.35, 0.25]))
 
 
 def three_near_plates(mc70):

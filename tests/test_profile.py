@@ -1,3 +1,4 @@
+import dataclasses
 import tomllib
 from pathlib import Path
 
@@ -6,6 +7,8 @@ import pytest
 
 from planecal_core import calibrate, load_profile, save_profile
 from planecal_core.errors import InputError
+from planecal_core.plane import n_tilde_from_point_normal
+from planecal_core.profile import SamplingSection, dict_from_profile, profile_from_dict
 from synthetic import make_samples, make_truth
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -90,6 +93,16 @@ def test_calibrated_profile_saves_and_loads_unchanged(tmp_path, mc70):
         ("point = [0.729, 0.737, 0.484]", "point = [0.0, 0.0, 0.0]", r"plane\[0\]: .*base origin"),
         ("[calibration]", "[calibrate]", r"calibrate: unknown section"),
         ("gain = [42744.1,", "gain = [0.0,", r"encoder\.gain: expected non-zero gains"),
+        ("point = [0.729, 0.737, 0.484]", "point = [0.729, 0.737, 0.484]\ncolour = 'red'",
+         r"plane\[0\]\.colour: unknown key \(expected one of normal, point, name, x_axis, size\)"),
+        ("normal = [0.0, -0.27, 0.96]", "normal = [0.0, 0.0, 0.0]", r"plane\[0\]\.normal: expected a non-zero vector"),
+        ("point = [0.729, 0.737, 0.484]", "point = [0.729, 0.737, 0.484]\nx_axis = [0.0, -0.27, 0.96]",
+         r"plane\[0\]\.x_axis: expected a direction along the plate"),
+        ("[calibration]", "[sampling]\nbuffer_size = 0\ncone_deg = true\n[calibration]",
+         r"sampling\.cone_deg: expected a number, got True; sampling\.buffer_size: expected a positive value, got 0"),
+        ("[calibration]", "[connection]\nrt_port = 5.5\n[calibration]", r"connection\.rt_port: expected an integer"),
+        ("[robot]", "collision = 3\n[robot]", r"collision: expected a table"),
+        ("range_mm = [65.0, 95.0]", "range_mm = [95.0, 65.0]", r"sensor\.range_mm: expected \[min, max\]"),
     ],
 )
 def test_profile_errors_name_the_key(tmp_path, old, new, message):
@@ -120,3 +133,101 @@ def test_unreadable_and_invalid_toml(tmp_path):
     bad.write_text("[robot\n")
     with pytest.raises(InputError, match="not valid TOML"):
         load_profile(bad)
+
+
+def test_profile_is_frozen_and_its_arrays_read_only(mc70):
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        mc70.path = None
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        mc70.sensor.origin = np.zeros(3)
+    for array in (mc70.dh, mc70.zero, mc70.gain, mc70.coupling, mc70.sensor_origin, mc70.sensor_range,
+                  mc70.planes[0].normal, mc70.sampling.calibration_position_deg):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 1.0
+    assert isinstance(mc70.planes, tuple) and isinstance(mc70.joints, tuple)
+    # A replaced profile holds its own copies.
+    origin = np.array([0.02, -0.07, 0.18])
+    moved = dataclasses.replace(mc70, sensor=dataclasses.replace(mc70.sensor, origin=origin))
+    origin[0] = 9.0
+    assert moved.sensor_origin[0] == 0.02 and mc70.sensor_origin[0] == 0.0257
+
+
+def test_sections_hold_the_file_in_model_units(tmp_path, mc70):
+    assert mc70.name == mc70.robot.name == "NACHI MC70"
+    np.testing.assert_allclose(mc70.joint_limits[1], np.radians([-135.0, 80.0]))
+    np.testing.assert_allclose(mc70.sensor.range, [0.065, 0.095])
+    assert mc70.sensor_range is mc70.sensor.range and mc70.zero is mc70.encoder.zero
+    assert mc70.joints == mc70.calibration.joints == (2, 3, 4, 5)
+    assert mc70.calibration.max_iterations == 50 and mc70.calibration.outlier_sigma == 4.0
+    assert mc70.sampling.dwell_cycles == 5 and mc70.sampling.buffer_size == 100
+    assert mc70.connection.rt_host == "192.168.0.2" and mc70.connection.laser_baud == 115200
+    np.testing.assert_array_equal(mc70.collision.table_box, [[0.70, 0.70, 0.0], [1.11, 1.02, 0.46]])
+    assert mc70.planes[0].name == "tilted plate"
+    np.testing.assert_allclose(np.linalg.norm(mc70.planes[0].normal), 1.0)
+    # Left out of the file: the schema's defaults, the same as a section of its own defaults.
+    path = tmp_path / "minimal.toml"
+    path.write_text(MINIMAL)
+    minimal = load_profile(path)
+    assert minimal.sampling == SamplingSection() == dataclasses.replace(minimal.sampling)
+    assert minimal.sampling.calibration_position_deg is None and minimal.sensor.head_box is None
+    assert minimal.connection.rt_port == 5555 and minimal.collision.enabled
+    assert minimal.planes[0].x_axis is None and minimal.planes[0].size is None and minimal.planes[0].name == ""
+
+
+def stale_values(profile, result):
+    """What in `profile` (attributes, sections, document) differs from `result`'s calibration."""
+    lay, x = result.layout, result.parameters
+    want = {"zero": result.encoder_zero, "origin": x[lay.origin], "phi": x[lay.phi], "n_tildes": lay.n_tildes(x)}
+    doc = dict_from_profile(profile)
+    found = {
+        "zero": [profile.zero, profile.encoder.zero, doc["encoder"]["zero"]],
+        "origin": [profile.sensor_origin, profile.sensor.origin, doc["sensor"]["origin"]],
+        "phi": [profile.sensor_phi, profile.sensor.phi, doc["sensor"]["phi"]],
+        "n_tildes": [[p.n_tilde for p in profile.planes],
+                     [n_tilde_from_point_normal(p["point"], p["normal"]) for p in doc["plane"]]],
+    }
+    stale = [f"{name}[{i}]" for name, values in found.items() for i, value in enumerate(values)
+             if not np.allclose(value, want[name], rtol=1e-12, atol=0)]
+    joints = [profile.joints, profile.calibration.joints, tuple(doc["calibration"]["joints"])]
+    stale += [f"joints[{i}]" for i, value in enumerate(joints) if value != result.joints]
+    return stale
+
+
+def test_calibrated_profile_holds_the_calibration_everywhere(tmp_path, mc70):
+    rng = np.random.default_rng(23)
+    result = calibrate(mc70, make_samples(mc70, make_truth(mc70, rng), rng, 60), joints=(2, 3, 5))
+    assert result.joints == (2, 3, 5) != mc70.joints
+    calibrated = result.calibrated_profile
+    assert calibrated.path is None and stale_values(calibrated, result) == []
+    # The nominal profile is untouched, and stale everywhere against the calibration.
+    assert len(stale_values(mc70, result)) == 14
+    path = tmp_path / "calibrated.toml"
+    save_profile(calibrated, path)
+    assert stale_values(load_profile(path), result) == []
+    # Everything that was not calibrated is kept.
+    for section in ("robot", "sampling", "connection", "collision"):
+        assert dict_from_profile(calibrated)[section] == dict_from_profile(mc70)[section]
+    assert calibrated.calibration.outlier_sigma == mc70.calibration.outlier_sigma
+
+
+def test_calibrated_plates_keep_their_side_extent_and_names(mc70_3planes):
+    p = mc70_3planes
+    same = p.with_calibration(p.zero, p.sensor_origin, p.sensor_phi, [plate.n_tilde for plate in p.planes])
+    # The front wall faces the robot: its normal points towards the base origin.
+    assert p.planes[2].point @ p.planes[2].normal < 0
+    for before, after in zip(p.planes, same.planes):
+        np.testing.assert_allclose(after.normal, before.normal, atol=1e-12)
+        np.testing.assert_allclose(after.point, before.point, atol=1e-12)
+        np.testing.assert_array_equal(after.size, before.size)
+        assert after.name == before.name
+    assert same.joints == p.joints
+    only_3 = p.with_calibration(p.zero, p.sensor_origin, p.sensor_phi, [plate.n_tilde for plate in p.planes], joints=[3])
+    assert only_3.joints == only_3.calibration.joints == (3,)
+
+
+def test_a_profile_needs_its_sections_and_a_plane():
+    data = tomllib.loads(MINIMAL)
+    data.pop("sensor")
+    data["plane"] = []
+    with pytest.raises(InputError, match=r"^p: sensor: missing section; plane: expected one or more tables"):
+        profile_from_dict(data, "p")

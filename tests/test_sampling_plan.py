@@ -11,7 +11,6 @@ from planecal_core.profile import profile_from_dict
 from planecal_core.sampling import calibration_joints, parse_planes, plan_path
 from planecal_core.sampling.collision import CollisionModel
 from planecal_core.sensor import beam_from_phi
-from planecal_core.sim.truth import plate_from_plane
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +26,8 @@ def start_counts(profile):
 def test_sample_poses_aim_at_the_plate_within_the_cone_and_range(profile):
     ref = start_counts(profile)
     plan = plan_path(profile, ref, np.zeros(6, int), "samples", count=20, seed=3)
-    plate = plate_from_plane(profile.planes[0])
+    plate = profile.planes[0]
+    x_axis, y_axis = plate.frame()
     beam = beam_from_phi(profile.sensor_phi)
     limits = profile.joint_limits
     for target, segment in zip(plan.targets, plan.segments):
@@ -36,7 +36,7 @@ def test_sample_poses_aim_at_the_plate_within_the_cone_and_range(profile):
         o, z = beam_in_base(profile.dh, q, profile.sensor_origin, beam)
         t = np.dot(plate.normal, plate.point - o) / np.dot(plate.normal, z)
         assert 70 - 0.5 <= t * 1e3 <= 90 + 0.5
-        u, v = np.dot(o + t * z - plate.point, plate.x_axis), np.dot(o + t * z - plate.point, plate.y_axis)
+        u, v = np.dot(o + t * z - plate.point, x_axis), np.dot(o + t * z - plate.point, y_axis)
         assert 0 < u < plate.size[0] and 0 < v < plate.size[1]
         assert np.degrees(np.arccos(-np.dot(z, plate.normal))) <= 30.5
         assert np.array_equal(segment[-1], target.delta) and np.all(segment[-5:] == target.delta)
@@ -47,7 +47,7 @@ def test_sample_poses_aim_at_the_plate_within_the_cone_and_range(profile):
 def test_perpendicular_fixed_distance_poses(profile):
     plan = plan_path(profile, start_counts(profile), np.zeros(6, int), "samples", count=5,
                      fixed_distance_mm=80.0, random_orientation=False, seed=1)
-    plate = plate_from_plane(profile.planes[0])
+    plate = profile.planes[0]
     for target in plan.targets:
         o, z = beam_in_base(profile.dh, target.joints, profile.sensor_origin, beam_from_phi(profile.sensor_phi))
         assert np.dot(z, -plate.normal) == pytest.approx(1.0, abs=1e-6)
@@ -58,10 +58,10 @@ def test_collision_check_finds_the_head_in_the_plate_and_the_table(profile):
     model = CollisionModel(profile)
     q = calibration_joints(profile)
     assert model.collisions(q) == [""]
-    plate = plate_from_plane(profile.planes[0])
+    plate = profile.planes[0]
     from planecal_core.ik import joints_for_beam
 
-    centre = plate.point + plate.x_axis * 0.175 + plate.y_axis * 0.125
+    centre = plate.centre
     touching = joints_for_beam(profile.dh, profile.sensor_origin, beam_from_phi(profile.sensor_phi),
                                centre + 0.005 * plate.normal, -plate.normal, q)
     assert "vs plate 1" in model.collisions(touching)[0]
@@ -143,7 +143,7 @@ def test_profile_with_only_contract_keys_still_loads_and_plans(profile):
     data["sensor"].pop("head_box")
     data["sensor"].pop("adapter_box")
     bare = profile_from_dict(data)
-    assert bare.section("sampling")["cone_deg"] == 30.0
+    assert bare.sampling.cone_deg == 30.0
     plan = plan_path(bare, start_counts(profile), np.zeros(6, int), "samples", count=3, seed=0)
     assert len(plan) == 3
 

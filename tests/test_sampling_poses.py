@@ -16,7 +16,6 @@ from planecal_core.sampling import calibration_joints, plan_path, predicted_dist
 from planecal_core.sampling.planner import predicted_distances_mm
 from planecal_core.sensor import beam_from_phi
 from planecal_core.sim import CellTruth
-from planecal_core.sim.truth import plate_from_plane
 
 ZERO = np.zeros(6, dtype=np.int64)
 
@@ -38,10 +37,9 @@ def free_poses(mc70):
 
 def touching_plate(profile):
     """Counts with the sensor head 5 mm from the plate's centre: a collision."""
-    plate = plate_from_plane(profile.planes[0])
-    centre = plate.point + plate.x_axis * 0.175 + plate.y_axis * 0.125
+    plate = profile.planes[0]
     q = joints_for_beam(profile.dh, profile.sensor_origin, beam_from_phi(profile.sensor_phi),
-                        centre + 0.005 * plate.normal, -plate.normal, calibration_joints(profile))
+                        plate.centre + 0.005 * plate.normal, -plate.normal, calibration_joints(profile))
     return counts_of(profile, q)
 
 
@@ -108,7 +106,7 @@ def test_plan_of_poses_has_exactly_those_targets_within_the_step_limit(mc70, fre
     assert plan.reads_laser and len(plan) == 10 and plan.rejected == plan.unreachable == 0 and not plan.skipped
     np.testing.assert_array_equal([t.counts for t in plan.targets], counts)
     assert_steps_within_limit(plan)
-    dwell = mc70.section("sampling")["dwell_cycles"]
+    dwell = mc70.sampling.dwell_cycles
     for target, segment in zip(plan.targets, plan.segments):
         np.testing.assert_array_equal(target.delta, target.counts - ref)
         assert np.all(segment[-dwell:] == target.delta) and len(segment) > dwell

@@ -216,9 +216,9 @@ class _Pool:
         self.distances = samples.distances[used]
         self.planes = samples.planes[used]
         self.size = int(used.sum())
-        settings = profile.section("calibration")
-        self.options = {"max_iterations": settings["max_iterations"],
-                        "improvement_limit": settings["improvement_limit"], "eliminate_outliers": False}
+        settings = profile.calibration
+        self.options = {"max_iterations": settings.max_iterations,
+                        "improvement_limit": settings.improvement_limit, "eliminate_outliers": False}
 
     def fit(self, index):
         """Calibration on the pool samples at `index`.

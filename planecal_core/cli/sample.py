@@ -108,7 +108,7 @@ def progress_printer(label, width=30):
 
 
 def _devices(args, profile):
-    conn = profile.section("connection")
+    conn = profile.connection
     if args.rt is None:
         if args.laser or args.local_port is not None or args.baud:
             raise InputError("--laser, --local-port and --baud need --rt HOST[:PORT]")
@@ -116,12 +116,12 @@ def _devices(args, profile):
     if args.cycle_ms != 10.0:
         raise InputError("--cycle-ms: only the simulated cell may run a cycle other than 10 ms")
     host, _, port = args.rt.partition(":")
-    port = port or str(conn["rt_port"])
-    local = conn["local_port"] if args.local_port is None else args.local_port
-    laser = args.laser or conn["laser_port"]
+    port = port or str(conn.rt_port)
+    local = conn.local_port if args.local_port is None else args.local_port
+    laser = args.laser or conn.laser_port
     if not laser:
         raise InputError("--laser: which serial port is the laser on? (or set connection.laser_port in the profile)")
-    baud = args.baud or conn["laser_baud"]
+    baud = args.baud or conn.laser_baud
     if not laser.startswith(("serial://", "sim")) and "://" not in laser:
         laser = f"serial://{laser}"
     if laser.startswith("serial://") and "baud=" not in laser:

@@ -59,9 +59,9 @@ def measure_distance_bias(cell, plane=0):
 
     Take it at the calibration position and pass it to `plan_for_cell`.
     """
-    s = cell.profile.section("sampling")
-    read = stable_read(cell.read_laser, cell.motion.period, s["buffer_size"], s["stable_spread_mm"],
-                       s["max_out_of_range"])
+    s = cell.profile.sampling
+    read = stable_read(cell.read_laser, cell.motion.period, s.buffer_size, s.stable_spread_mm,
+                       s.max_out_of_range)
     return distance_bias_mm(cell.profile, cell.motion.status.current, read.distance_mm, plane)
 
 

@@ -11,17 +11,21 @@ by ``margin``. Oriented boxes are tested with the separating-axis theorem.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..kinematics import link2base_transforms
-from ..sim.truth import plate_from_plane
+
+if TYPE_CHECKING:
+    from ..profile import Profile
 
 #: Largest joint change between two checked poses of a path, rad.
 PATH_RESOLUTION = 0.004
 
 
-@dataclass
+@dataclass(frozen=True)
 class Box:
     """An oriented box.
 
@@ -35,13 +39,14 @@ class Box:
     name : str
     """
 
-    centre: np.ndarray
-    axes: np.ndarray
-    half: np.ndarray
+    centre: NDArray[np.float64]
+    axes: NDArray[np.float64]
+    half: NDArray[np.float64]
     name: str
 
 
-def boxes_overlap(ca, Ra, ha, cb, Rb, hb):
+def boxes_overlap(ca: NDArray[np.float64], Ra: NDArray[np.float64], ha: NDArray[np.float64], cb: NDArray[np.float64],
+                  Rb: NDArray[np.float64], hb: NDArray[np.float64]) -> NDArray[np.bool_]:
     """Whether oriented boxes overlap, for a batch of poses of box A.
 
     Parameters
@@ -81,33 +86,33 @@ class CollisionModel:
     profile : Profile
     """
 
-    def __init__(self, profile):
-        settings = profile.section("collision")
-        sensor = profile.section("sensor")
-        self.enabled = settings["enabled"]
+    def __init__(self, profile: Profile) -> None:
+        settings = profile.collision
+        self.enabled = settings.enabled
         self.dh = profile.dh
-        self.margin = settings["margin"]
-        self.floor_z = settings["floor_z"]
-        self.tools = []
-        for key, name in (("head_box", "sensor head"), ("adapter_box", "flange adapter")):
-            if sensor.get(key) is not None:
-                lo, hi = np.sort(sensor[key], axis=0)
+        self.margin = settings.margin
+        self.floor_z = settings.floor_z
+        self.tools: list[tuple[NDArray[np.float64], NDArray[np.float64], str]] = []
+        for box, name in ((profile.sensor.head_box, "sensor head"), (profile.sensor.adapter_box, "flange adapter")):
+            if box is not None:
+                lo, hi = np.sort(box, axis=0)
                 self.tools.append(((lo + hi) / 2, (hi - lo) / 2 + self.margin, name))
-        self.obstacles = []
-        thickness = settings["plate_thickness"]
-        for k, plane in enumerate(profile.planes):
-            if plane.size is None:
+        self.obstacles: list[Box] = []
+        thickness = settings.plate_thickness
+        for k, plate in enumerate(profile.planes):
+            if plate.size is None:
                 continue
-            plate = plate_from_plane(plane)
-            axes = np.column_stack([plate.x_axis, plate.y_axis, plate.normal])
-            centre = plate.point + axes @ np.array([plane.size[0] / 2, plane.size[1] / 2, -thickness / 2])
-            half = np.array([plane.size[0] / 2, plane.size[1] / 2, thickness / 2])
+            x_axis, y_axis = plate.frame()
+            axes = np.column_stack([x_axis, y_axis, plate.normal])
+            # The slab lies behind the surface the sensor measures.
+            centre = plate.centre - plate.normal * thickness / 2
+            half = np.array([plate.size[0] / 2, plate.size[1] / 2, thickness / 2])
             self.obstacles.append(Box(centre, axes, half, f"plate {k + 1}"))
-        if settings["table_box"] is not None:
-            lo, hi = np.sort(settings["table_box"], axis=0)
+        if settings.table_box is not None:
+            lo, hi = np.sort(settings.table_box, axis=0)
             self.obstacles.append(Box((lo + hi) / 2, np.eye(3), (hi - lo) / 2, "table"))
 
-    def collisions(self, qs):
+    def collisions(self, qs: NDArray[np.float64]) -> list[str]:
         """What hits what at each pose.
 
         Parameters
@@ -142,7 +147,8 @@ class CollisionModel:
                     hits[n] = hits[n] or f"{name} vs {box.name}"
         return hits
 
-    def path_collision(self, q_from, q_to, resolution=PATH_RESOLUTION):
+    def path_collision(self, q_from: NDArray[np.float64], q_to: NDArray[np.float64],
+                       resolution: float = PATH_RESOLUTION) -> str | None:
         """The first collision on the joint-space path, or None.
 
         The step generator's path is linear in counts and hence in joint

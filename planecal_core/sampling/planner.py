@@ -135,9 +135,9 @@ def calibration_joints(profile, rng=None):
     -------
     ndarray, shape (6,)
     """
-    settings = profile.section("sampling")
-    if settings["calibration_position_deg"] is not None:
-        return np.radians(settings["calibration_position_deg"])
+    settings = profile.sampling
+    if settings.calibration_position_deg is not None:
+        return np.radians(settings.calibration_position_deg)
     poses = PoseGenerator(profile, rng or np.random.default_rng(0), 0.0)
     q = poses.view_pose(0, [np.zeros(6), np.array([0.8, 0.3, 0.3, 0.0, -0.8, 0.0])])
     if q is None:
@@ -270,13 +270,13 @@ def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, r
         raise InputError(f"path kind: expected one of {', '.join(KINDS)}, got {kind!r}")
     reference = np.asarray(reference, dtype=np.int64)
     start = np.asarray(delta, dtype=np.int64)
-    settings = profile.section("sampling")
-    dwell = settings["dwell_cycles"]
+    settings = profile.sampling
+    dwell = settings.dwell_cycles
     rng = np.random.default_rng(seed)
     collisions = CollisionModel(profile)
     q_now = _joints(profile, reference + start)
     plan = Plan(kind, reference, start, [], [], period=period,
-                read_s=settings["buffer_size"] * period + dwell * period)
+                read_s=settings.buffer_size * period + dwell * period)
 
     def add(q, plane=None, distance_mm=None, counts=None):
         counts = _counts(profile, q) if counts is None else counts
@@ -307,7 +307,7 @@ def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, r
     lo, hi = profile.sensor_range * 1e3
     if fixed_distance_mm and not lo <= fixed_distance_mm <= hi:
         raise InputError(f"fixed distance: expected 0 (random) or {lo:g} to {hi:g} mm, got {fixed_distance_mm:g}")
-    cone = settings["cone_deg"] if random_orientation else 0.0
+    cone = settings.cone_deg if random_orientation else 0.0
     generator = PoseGenerator(profile, rng, cone, fixed_distance_mm)
     sequence = [k for k in planes for _ in range(count)][skip:]
     try:

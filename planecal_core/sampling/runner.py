@@ -126,7 +126,7 @@ class SamplingRun:
         self.cell = cell
         self.plan = plan
         self.writer = SampleWriter(out, resume=resume, comments=comments) if plan.reads_laser else None
-        self.settings = cell.profile.section("sampling")
+        self.settings = cell.profile.sampling
         self.laser_period = cell.motion.period if laser_period is None else laser_period
         self.events = queue.Queue()
         self.done = 0
@@ -212,8 +212,8 @@ class SamplingRun:
     def _read(self, target):
         started = time.monotonic()
         s = self.settings
-        result = stable_read(self.cell.read_laser, self.laser_period, s["buffer_size"], s["stable_spread_mm"],
-                             s["max_out_of_range"], should_stop=self._stop.is_set)
+        result = stable_read(self.cell.read_laser, self.laser_period, s.buffer_size, s.stable_spread_mm,
+                             s.max_out_of_range, should_stop=self._stop.is_set)
         self._check()
         if result.reason == "stopped":
             return None

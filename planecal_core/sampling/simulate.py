@@ -67,8 +67,8 @@ def simulate_samples(profile, count, out, truth_path=None, seed=0, fixed_distanc
     truth = make_truth(profile, seed)
     start = np.rint(counts_from_joints(calibration_joints(profile), profile.zero, profile.gain, profile.coupling))
     cell = SimCell(profile, truth=truth, seed=seed, start_counts=start)
-    s = profile.section("sampling")
-    at_start = stable_read(cell.laser_reading, 0.0, s["buffer_size"], s["stable_spread_mm"], s["max_out_of_range"])
+    s = profile.sampling
+    at_start = stable_read(cell.laser_reading, 0.0, s.buffer_size, s.stable_spread_mm, s.max_out_of_range)
     bias = distance_bias_mm(profile, cell.current_counts(), at_start.distance_mm)
     plan = plan_path(profile, cell.reference, cell.delta, "samples" if poses is None else "poses", count,
                      fixed_distance_mm, random_orientation, planes, seed=seed, distance_bias_mm=bias, poses=poses)
@@ -78,8 +78,7 @@ def simulate_samples(profile, count, out, truth_path=None, seed=0, fixed_distanc
     with SampleWriter(out, comments=[f"simulated cell, seed {seed}"]) as writer:
         for i, target in enumerate(plan.targets):
             cell.place(target.counts)
-            result = stable_read(cell.laser_reading, 0.0, s["buffer_size"], s["stable_spread_mm"],
-                                 s["max_out_of_range"])
+            result = stable_read(cell.laser_reading, 0.0, s.buffer_size, s.stable_spread_mm, s.max_out_of_range)
             writer.append(cell.current_counts(), result.distance_mm, target.plane + 1)
             good, bad = (good, bad + 1) if result.bad else (good + 1, bad)
             if on_sample is not None:

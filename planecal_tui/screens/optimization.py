@@ -20,6 +20,7 @@ from textual.worker import WorkerState
 
 from planecal_core import PlanecalError, calibrate, load_samples, save_profile
 from planecal_core.analysis import write_report
+from planecal_core.profile import CalibrationSection
 
 from .. import plotting
 from ..css import stylesheet
@@ -100,11 +101,11 @@ class OptimizationScreen(Screen):
     def _reset_controls(self):
         """Fill the controls from the profile's ``[calibration]`` and clear old results."""
         profile = self.app.session.profile
-        defaults = profile.section("calibration") if profile is not None else {}
-        sigma = defaults.get("outlier_sigma", 4.0) if defaults.get("eliminate_outliers", True) else 0
+        defaults = profile.calibration if profile is not None else CalibrationSection()
+        sigma = defaults.outlier_sigma if defaults.eliminate_outliers else 0
         self.query_one("#outlier_sigma", Input).value = f"{sigma:g}"
-        self.query_one("#improvement_limit", Input).value = f"{defaults.get('improvement_limit', 1e-10):g}"
-        self.query_one("#max_iterations", Input).value = str(defaults.get("max_iterations", 50))
+        self.query_one("#improvement_limit", Input).value = f"{defaults.improvement_limit:g}"
+        self.query_one("#max_iterations", Input).value = str(defaults.max_iterations)
         self._show(None)
 
     # -- reading the controls -------------------------------------------------

@@ -113,7 +113,7 @@ class SamplingScreen(Screen):
         if profile is None:
             self._say("Choose a profile first (F2).", error=True)
             return
-        self.query_one(CellSettings).fill(self.app.session.cell, profile.section("connection"))
+        self.query_one(CellSettings).fill(self.app.session.cell, profile.connection)
         self._connect(self.app.session.cell)
 
     # -- connection -----------------------------------------------------------

@@ -55,10 +55,11 @@ class CellSettings(Vertical):
         Parameters
         ----------
         choice : CellChoice
-        connection : dict
+        connection : ConnectionSection
             The profile's ``[connection]`` section.
         """
-        values = {k: str(connection[k]) for k in ("rt_host", "rt_port", "local_port", "laser_port", "laser_baud")}
+        values = {k: str(getattr(connection, k)) for k in ("rt_host", "rt_port", "local_port", "laser_port",
+                                                           "laser_baud")}
         values["seed"] = "" if choice.seed is None else str(choice.seed)
         if not choice.simulated:
             robot = parse_robot_spec(choice.robot)
