@@ -8,6 +8,7 @@ The public API::
     result.to_dict()
     poses = load_poses("poses.txt", profile)   # .counts, .planes: poses to sample
     profile.sampling.buffer_size, profile.planes[0].n_tilde   # frozen sections, plates
+    truth = load_truth("truth.json")           # a cell's hidden truth (simulated cell)
 """
 
 from .calibration import CalibrationResult, calibrate
@@ -19,9 +20,11 @@ from .plane import Plate, distances_to_plane, n_tilde_from_point_normal, point_n
 from .profile import Profile, load_profile, save_profile
 from .samples import PoseSet, SampleSet, SampleWriter, load_poses, load_samples, save_poses
 from .sensor import beam_from_phi
+from .truth import CellTruth, load_truth, save_truth
 
 __all__ = [
     "CalibrationResult",
+    "CellTruth",
     "DeviceError",
     "InputError",
     "ModelError",
@@ -45,8 +48,10 @@ __all__ = [
     "load_poses",
     "load_profile",
     "load_samples",
+    "load_truth",
     "n_tilde_from_point_normal",
     "point_normal_from_n_tilde",
     "save_poses",
     "save_profile",
+    "save_truth",
 ]

@@ -7,73 +7,118 @@ real cell (laser 2 um, joints 2e-5 rad, integer encoder counts).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 from planecal_core.encoder import counts_from_joints
 from planecal_core.ik import joints_for_beam
 from planecal_core.model import SystemModel, actuators_from_counts
-from planecal_core.plane import n_tilde_from_point_normal
+from planecal_core.plane import Plate
+from planecal_core.profile import Profile
 from planecal_core.samples import SampleSet
 from planecal_core.sensor import beam_from_phi
 from planecal_core.transforms import rot_x, rot_y
+from planecal_core.truth import CellTruth
+
+#: The patch of an unbounded plane that poses aim at, from its point, m.
+UNBOUNDED_PATCH = np.array([0.2, 0.2])
+#: Draws allowed per sample asked for before `make_samples` gives up: most
+#: draws succeed, so running out means the poses cannot be reached at all.
+ATTEMPTS_PER_SAMPLE = 200
 
 
-@dataclass
-class Truth:
-    offsets: np.ndarray      # (6,) actuator offsets, rad
-    origin: np.ndarray       # (3,)
-    phi: np.ndarray          # (2,)
-    n_tildes: np.ndarray     # (n_planes, 3)
+def make_truth(profile: Profile, rng: np.random.Generator, joint_error: float = 2e-3,
+               joints: Sequence[int] = (2, 3, 4, 5)) -> CellTruth:
+    """A truth near the profile: zero errors on `joints`, a few mm and mrad elsewhere.
 
-    def zero(self, profile):
-        return profile.zero - profile.gain * self.offsets
+    Parameters
+    ----------
+    profile : Profile
+    rng : numpy.random.Generator
+    joint_error : float
+        Each of `joints`' offsets is uniform in +-`joint_error`, rad.
+    joints : sequence of int
+        1-based joints with a zero error; the others have none.
 
-
-def make_truth(profile, rng, joint_error=2e-3, joints=(2, 3, 4, 5)):
+    Returns
+    -------
+    CellTruth
+    """
     offsets = np.zeros(6)
     for j in joints:
         offsets[j - 1] = rng.uniform(-joint_error, joint_error)
     origin = profile.sensor_origin + rng.uniform(-5e-3, 5e-3, 3)
     phi = profile.sensor_phi + rng.uniform(-0.01, 0.01, 2)
-    n_tildes = []
-    for plane in profile.planes:
-        normal = rot_x(rng.uniform(-0.01, 0.01)) @ rot_y(rng.uniform(-0.01, 0.01)) @ plane.normal
-        n_tildes.append(n_tilde_from_point_normal(plane.point + rng.uniform(-2e-3, 2e-3, 3), normal))
-    return Truth(offsets, origin, phi, np.array(n_tildes))
+    plates = []
+    for plate in profile.planes:
+        turn = rot_x(rng.uniform(-0.01, 0.01)) @ rot_y(rng.uniform(-0.01, 0.01))
+        plates.append(Plate(turn @ plate.normal, plate.point + rng.uniform(-2e-3, 2e-3, 3), plate.name,
+                            turn @ plate.frame()[0], plate.size))
+    return CellTruth(profile.zero - profile.gain * offsets, origin, phi, tuple(plates))
 
 
-def plate_frame(plane):
-    x = plane.x_axis if plane.x_axis is not None else np.cross([0.0, 1.0, 0.0], plane.normal)
-    x = x - np.dot(x, plane.normal) * plane.normal
-    x /= np.linalg.norm(x)
-    return x, np.cross(plane.normal, x)
+def _patch(plate: Plate) -> NDArray[np.float64]:
+    """The size a plate's poses aim within, shape (2,), m."""
+    return plate.size if plate.size is not None else UNBOUNDED_PATCH
 
 
-def find_seed(profile, plane, q_guess):
-    """Joints that look straight at the plate's centre from 80 mm."""
-    x, y = plate_frame(plane)
-    size = plane.size if plane.size is not None else np.array([0.2, 0.2])
-    centre = plane.point + x * size[0] / 2 + y * size[1] / 2
+def find_seed(profile: Profile, plate: Plate, q_guess: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Joints that look straight at the plate's centre from 80 mm, shape (6,)."""
+    centre = plate.at(_patch(plate) / 2)
     beam = beam_from_phi(profile.sensor_phi)
     for _ in range(50):
-        q = joints_for_beam(profile.dh, profile.sensor_origin, beam, centre + 0.08 * plane.normal,
-                            -plane.normal, q_guess)
+        q = joints_for_beam(profile.dh, profile.sensor_origin, beam, centre + 0.08 * plate.normal,
+                            -plate.normal, q_guess)
         if q is not None:
             return q
         q_guess = q_guess + np.random.default_rng(0).normal(0, 0.3, 6)
     raise RuntimeError("no seed pose found")
 
 
-def make_samples(profile, truth, rng, n, planes=None, cone_deg=30.0, q_guess=None,
-                 laser_noise=2e-6, joint_noise=2e-5):
-    """Random poses on each plate and their noisy readings under `truth`."""
+def make_samples(profile: Profile, truth: CellTruth, rng: np.random.Generator, n: int,
+                 planes: Sequence[int] | None = None, cone_deg: float = 30.0,
+                 q_guess: NDArray[np.float64] | None = None, laser_noise: float = 2e-6,
+                 joint_noise: float = 2e-5) -> SampleSet:
+    """Random poses on each plate and their noisy readings under `truth`.
+
+    Parameters
+    ----------
+    profile : Profile
+        The nominal cell the poses are planned with.
+    truth : CellTruth
+        The cell that gives the readings.
+    rng : numpy.random.Generator
+    n : int
+        Samples in all, shared out over `planes`.
+    planes : sequence of int, optional
+        0-based planes (default all).
+    cone_deg : float
+        Half-angle of the beam directions about the normal.
+    q_guess : ndarray, shape (6,), optional
+        Where the inverse kinematics starts looking for each plate.
+    laser_noise : float
+        m.
+    joint_noise : float
+        rad.
+
+    Returns
+    -------
+    SampleSet
+
+    Raises
+    ------
+    RuntimeError
+        When a plate's poses cannot be found within `ATTEMPTS_PER_SAMPLE`
+        draws per sample.
+    """
     planes = list(range(len(profile.planes))) if planes is None else planes
     beam = beam_from_phi(profile.sensor_phi)
     lo, hi = profile.sensor_range
-    model = SystemModel.from_profile(profile, joints=(1, 2, 3, 4, 5, 6))
-    x_true = model.layout.pack(truth.offsets, truth.origin, truth.phi, truth.n_tildes)
+    x_true, layout = truth.parameters(profile)
+    model = SystemModel(profile.dh, profile.coupling, layout)
     counts, distances, plane_idx = [], [], []
     seeds = {}
     for k in planes:
@@ -81,23 +126,25 @@ def make_samples(profile, truth, rng, n, planes=None, cone_deg=30.0, q_guess=Non
         seeds[k] = find_seed(profile, profile.planes[k], guess)
     per_plane = [n // len(planes) + (1 if i < n % len(planes) else 0) for i in range(len(planes))]
     for k, count in zip(planes, per_plane):
-        plane = profile.planes[k]
-        x_axis, y_axis = plate_frame(plane)
-        size = plane.size if plane.size is not None else np.array([0.2, 0.2])
+        plate = profile.planes[k]
+        x_axis, y_axis = plate.frame()
+        size = _patch(plate)
         q_prev = seeds[k]
         taken = 0
-        while taken < count:
-            target = plane.point + x_axis * rng.uniform(0.1, 0.9) * size[0] + y_axis * rng.uniform(0.1, 0.9) * size[1]
+        for _ in range(ATTEMPTS_PER_SAMPLE * count):
+            if taken == count:
+                break
+            target = plate.at(rng.uniform(0.1, 0.9, 2) * size)
             tilt = np.radians(cone_deg) * np.sqrt(rng.uniform())
             az = rng.uniform(0, 2 * np.pi)
-            direction = -(np.cos(tilt) * plane.normal + np.sin(tilt) * (np.cos(az) * x_axis + np.sin(az) * y_axis))
+            direction = -(np.cos(tilt) * plate.normal + np.sin(tilt) * (np.cos(az) * x_axis + np.sin(az) * y_axis))
             dist = rng.uniform(lo + 3e-3, hi - 3e-3)
             q = joints_for_beam(profile.dh, profile.sensor_origin, beam, target - dist * direction, direction,
                                 q_prev, profile.joint_limits)
             if q is None:
                 continue
             q_true = q + rng.normal(0, joint_noise, 6)
-            c = np.rint(counts_from_joints(q_true, truth.zero(profile), profile.gain, profile.coupling))
+            c = np.rint(counts_from_joints(q_true, truth.encoder_zero, profile.gain, profile.coupling))
             a = actuators_from_counts(c[None, :], profile.zero, profile.gain)
             d = model.distances(x_true, a, np.array([k]))[0] + rng.normal(0, laser_noise)
             if not lo <= d <= hi:
@@ -107,11 +154,14 @@ def make_samples(profile, truth, rng, n, planes=None, cone_deg=30.0, q_guess=Non
             plane_idx.append(k)
             q_prev = q
             taken += 1
+        if taken < count:
+            raise RuntimeError(f"plane {k + 1}: only {taken} of {count} samples found in "
+                               f"{ATTEMPTS_PER_SAMPLE * count} draws")
     n_total = len(distances)
     return SampleSet(np.array(counts), np.array(distances), np.array(plane_idx), np.arange(1, n_total + 1))
 
 
-def write_samples(path, samples):
+def write_samples(path: str | Path, samples: SampleSet) -> str | Path:
     """Write a SampleSet as a text sample file with the plane column."""
     from planecal_core.samples import format_row, header_line
 

@@ -5,7 +5,7 @@ import pytest
 from synthetic import make_samples, make_truth
 
 from planecal_core import calibrate
-from planecal_core.analysis import GroundTruth, identifiability, identifiability_of_result
+from planecal_core.analysis import identifiability, identifiability_of_result
 from planecal_core.kinematics import flange2base_transforms
 from planecal_core.model import actuators_from_counts
 from planecal_core.samples import SampleSet
@@ -18,10 +18,6 @@ def one_plane(mc70):
     rng = np.random.default_rng(21)
     truth = make_truth(mc70, rng)
     return truth, make_samples(mc70, truth, rng, 60)
-
-
-def ground_truth(profile, truth):
-    return GroundTruth(truth.zero(profile), truth.origin, truth.phi, truth.n_tildes)
 
 
 def test_predicted_std_is_the_calibrations_reported_std(mc70, one_plane):
@@ -38,11 +34,10 @@ def test_prediction_before_reading_matches_the_spread_of_repeated_calibrations(m
     # under the hidden truth must scatter as predicted.
     truth, samples = one_plane
     summary = identifiability(mc70, samples.counts, samples.planes, noise=LASER_NOISE)
-    cell = ground_truth(mc70, truth)
     rng = np.random.default_rng(3)
     offsets = []
     for _ in range(40):
-        d = cell.distances(mc70, samples.counts, samples.planes, rng, LASER_NOISE)
+        d = truth.distances(mc70, samples.counts, samples.planes, rng, LASER_NOISE)
         result = calibrate(mc70, SampleSet(samples.counts, d, samples.planes, samples.rows), eliminate_outliers=False)
         offsets.append(result.corrections[:4])
     spread = np.std(offsets, axis=0, ddof=1)

@@ -8,11 +8,12 @@ import pytest
 from synthetic import make_samples, make_truth, write_samples
 
 from planecal_core import Plate
-from planecal_core.analysis import GroundTruth, identifiability
+from planecal_core.analysis import identifiability
 from planecal_core.analysis.planning import compare_designs, plan_poses, simulated_spread
 from planecal_core.cli import main
 from planecal_core.errors import InputError
 from planecal_core.samples import load_poses
+from planecal_core.truth import save_truth
 
 LASER_NOISE = 2e-6
 
@@ -33,7 +34,7 @@ def pool(profile, seed, n):
     rng = np.random.default_rng(seed)
     truth = make_truth(profile, rng)
     samples = make_samples(profile, truth, rng, n, cone_deg=40.0)
-    return GroundTruth(truth.zero(profile), truth.origin, truth.phi, truth.n_tildes), samples
+    return truth, samples
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +98,7 @@ def test_cli_plan_writes_poses_that_load_back(tmp_path, mc70, one_plane_pool, ca
     ground, candidates = one_plane_pool
     path = write_samples(tmp_path / "pool.txt", candidates.subset(np.arange(200)))
     truth = tmp_path / "truth.json"
-    truth.write_text(json.dumps(ground.to_dict()))
+    save_truth(ground, truth)
     out = tmp_path / "poses.txt"
     status = main(["plan", str(path), "--profile", "profiles/nachi_mc70.toml", "--count", "30", "--out", str(out),
                    "--compare", str(truth), "--repeats", "5", "--json"])
@@ -122,9 +123,8 @@ def test_docs_figures_planned_against_random_on_three_layouts(mc70, mc70_3planes
         rng = np.random.default_rng(2024)
         truth = make_truth(profile, rng)
         candidates = make_samples(profile, truth, rng, 1000, cone_deg=40.0)
-        ground = GroundTruth(truth.zero(profile), truth.origin, truth.phi, truth.n_tildes)
         for n in (50, 150):
-            c = compare_designs(profile, ground, candidates.counts, candidates.planes, n, repeats=40,
+            c = compare_designs(profile, truth, candidates.counts, candidates.planes, n, repeats=40,
                                 rng=np.random.default_rng(1), laser_noise=LASER_NOISE)
             with capsys.disabled():
                 print(f"\n## {name}, N = {n}\n" + "\n".join(c.lines()))

@@ -79,7 +79,7 @@ def test_cli_report_truth_of_another_cell_is_one_line(tmp_path, capsys):
     assert main(["report", EXAMPLE, "--profile", PROFILE, "--out", str(tmp_path / "r.md"), "--truth", str(truth),
                  "--no-subsets"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == f"planecal report: {truth}: n_tildes has 2 plane(s), the profile has 1"
+    assert err == f"planecal report: {truth}: planes: the truth has 2 plane(s), the profile has 1"
     truth.write_text('{"encoder_zero_counts": [1, 2]}')
     assert main(["report", EXAMPLE, "--profile", PROFILE, "--out", str(tmp_path / "r.md"), "--truth",
                  str(truth)]) == 2

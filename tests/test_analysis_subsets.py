@@ -43,11 +43,11 @@ def test_spread_shrinks_as_the_subsets_grow(analysis):
     assert np.all(small.std[:4] > analysis.pool_std[:4] * np.sqrt(analysis.pool_size / 30))
 
 
-def test_subset_means_are_the_true_offsets(analysis, pool):
+def test_subset_means_are_the_true_offsets(mc70, analysis, pool):
     truth, _ = pool
     for size in (50, 100, 150):
         row = analysis.row(size)
-        error = row.mean[:4] - truth.offsets[1:5]
+        error = row.mean[:4] - truth.offsets(mc70)[1:5]
         # mean of 40 overlapping fits: within 4 of its standard errors
         assert np.all(np.abs(error) < 4 * row.std[:4] / np.sqrt(40) + 3 * analysis.pool_std[:4]), size
         assert np.all(row.min <= row.mean) and np.all(row.mean <= row.max)
@@ -61,7 +61,7 @@ def test_bootstrap_interval_matches_the_covariance(mc70, analysis, pool):
     assert np.all((ratio > 1 / 1.5) & (ratio < 1.5)), ratio
     centre = analysis.pool_corrections[:4]
     assert np.all((b.low < centre) & (centre < b.high))
-    assert np.all(np.abs(truth.offsets[1:5] - centre) < 4 * analysis.pool_std[:4])
+    assert np.all(np.abs(truth.offsets(mc70)[1:5] - centre) < 4 * analysis.pool_std[:4])
     gains = mc70.gain[1:5]
     np.testing.assert_allclose(np.sort([mc70.zero[1:5] - gains * b.low, mc70.zero[1:5] - gains * b.high], axis=0),
                                [b.low_counts, b.high_counts])

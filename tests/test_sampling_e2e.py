@@ -12,7 +12,8 @@ from planecal_core.encoder import counts_from_joints
 from planecal_core.hal import open_cell
 from planecal_core.model import SystemModel, actuators_from_counts
 from planecal_core.sampling import calibration_joints, measure_distance_bias, plan_for_cell, run_plan
-from planecal_core.sim import CellTruth, LaserEmulator, RtEmulator, SimCell, make_truth
+from planecal_core.sim import LaserEmulator, RtEmulator, SimCell, make_truth
+from planecal_core.truth import load_truth
 
 PROFILE = "profiles/nachi_mc70.toml"
 
@@ -27,7 +28,7 @@ def assert_offsets_recovered(profile, samples_path, truth):
     assert result.success
     for j in (2, 3, 4, 5):
         i = result.names.index(f"joint{j}")
-        error = result.parameters[i] - truth.offsets[j - 1]
+        error = result.parameters[i] - truth.offsets(profile)[j - 1]
         assert abs(error) < 3 * result.std[i], (j, error, result.std[i])
         assert result.std[i] < 2e-3
 
@@ -38,8 +39,8 @@ def test_planecal_simulate_then_calibrate_recovers_joints_2_to_5(profile, tmp_pa
                  "--truth", str(truth_path)])
     assert code == 0
     assert "60 samples" in capsys.readouterr().err
-    truth = CellTruth.read_json(truth_path)
-    assert np.allclose(truth.offsets, make_truth(profile, 5).offsets)
+    truth = load_truth(truth_path)
+    np.testing.assert_allclose(truth.encoder_zero, make_truth(profile, 5).encoder_zero, rtol=0, atol=1e-6)
     assert_offsets_recovered(profile, out, truth)
 
 
@@ -75,10 +76,9 @@ def test_sampling_through_the_emulators_writes_what_the_cell_measured(profile, t
     good = [r for r in rows if r.distance_mm is not None]
     assert np.array_equal(samples.counts, [r.counts for r in good])
     # Each reading agrees with the hidden truth at its counts within the unseen joint deflection.
-    t = cell.truth
-    model = SystemModel.from_profile(profile, joints=(1, 2, 3, 4, 5, 6))
-    x = model.layout.pack(t.offsets, t.sensor_origin, t.sensor_phi, np.array([p.n_tilde for p in t.plates]))
-    predicted = model.distances(x, actuators_from_counts(samples.counts, profile.zero, profile.gain), samples.planes)
+    x, layout = cell.truth.parameters(profile)
+    actuators = actuators_from_counts(samples.counts, profile.zero, profile.gain)
+    predicted = SystemModel(profile.dh, profile.coupling, layout).distances(x, actuators, samples.planes)
     assert np.max(np.abs(predicted - samples.distances)) < 1e-4
 
 

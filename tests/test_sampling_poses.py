@@ -15,7 +15,7 @@ from planecal_core.ik import joints_for_beam
 from planecal_core.sampling import calibration_joints, plan_path, predicted_distance_mm
 from planecal_core.sampling.planner import predicted_distances_mm
 from planecal_core.sensor import beam_from_phi
-from planecal_core.sim import CellTruth
+from planecal_core.truth import load_truth
 
 ZERO = np.zeros(6, dtype=np.int64)
 
@@ -200,7 +200,7 @@ def test_simulate_on_planned_poses_then_calibrate_recovers_joints_2_to_5(mc70, p
                  "--truth", str(truth_path)]) == 0
     assert "60 samples and 0 bad reads" in capsys.readouterr().err
     assert_counts_are_the_poses(out, load_poses(planned, mc70), mc70)
-    assert_offsets_recovered(mc70, out, CellTruth.read_json(truth_path))
+    assert_offsets_recovered(mc70, out, load_truth(truth_path))
 
 
 @pytest.fixture

@@ -10,7 +10,8 @@ from planecal_core import load_profile
 from planecal_core.encoder import counts_from_joints
 from planecal_core.hal import rt_protocol
 from planecal_core.sampling import calibration_joints
-from planecal_core.sim import CellTruth, RtEmulator, SimCell, make_truth
+from planecal_core.sim import RtEmulator, SimCell, make_truth
+from planecal_core.truth import load_truth, save_truth
 
 
 @pytest.fixture(scope="module")
@@ -25,16 +26,19 @@ def at_calibration(profile, **options):
 
 def test_truth_errors_are_within_the_stated_bounds_and_round_trip_as_json(profile, tmp_path):
     truth = make_truth(profile, seed=11)
-    assert np.all(np.abs(truth.offsets) <= 3e-3) and np.any(truth.offsets != 0)
+    offsets = truth.offsets(profile)
+    assert np.all(np.abs(offsets) <= 3e-3) and np.any(offsets != 0)
     assert 0 < np.linalg.norm(truth.sensor_origin - profile.sensor_origin) <= 0.01
     assert np.all(np.abs(truth.sensor_phi - profile.sensor_phi) <= 0.02)
     tilt = np.arccos(np.clip(np.dot(truth.plates[0].normal, profile.planes[0].normal), -1, 1))
     assert 0 < tilt < 0.04
-    truth.write_json(tmp_path / "t.json")
-    back = CellTruth.read_json(tmp_path / "t.json")
-    assert np.allclose(back.encoder_zero, profile.zero - profile.gain * truth.offsets)
-    assert json.loads((tmp_path / "t.json").read_text())["seed"] == 11
-    assert np.allclose(make_truth(profile, seed=11).offsets, truth.offsets)
+    save_truth(truth, tmp_path / "t.json")
+    back = load_truth(tmp_path / "t.json")
+    np.testing.assert_allclose(back.encoder_zero, profile.zero - profile.gain * offsets, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(back.plates[0].point, truth.plates[0].point)
+    np.testing.assert_allclose(back.n_tildes, truth.n_tildes, rtol=1e-12)
+    assert json.loads((tmp_path / "t.json").read_text())["seed"] == 11 and back.seed == 11
+    np.testing.assert_array_equal(make_truth(profile, seed=11).encoder_zero, truth.encoder_zero)
 
 
 def test_encoders_are_integer_counts_following_with_a_lag(profile):
@@ -103,7 +107,7 @@ def test_laser_distance_matches_the_system_model_under_the_truth(profile):
     cell = at_calibration(profile, joint_noise=0.0)
     t = cell.truth
     model = SystemModel.from_profile(profile, joints=(1, 2, 3, 4, 5, 6))
-    x = model.layout.pack(t.offsets, t.sensor_origin, t.sensor_phi, np.array([p.n_tilde for p in t.plates]))
+    x = model.layout.pack(t.offsets(profile), t.sensor_origin, t.sensor_phi, t.n_tildes)
     rng = np.random.default_rng(3)
     for _ in range(5):
         cell.place(cell.reference + rng.integers(-300, 300, 6))

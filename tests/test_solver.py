@@ -1,3 +1,4 @@
+import dataclasses
 import json
 
 import numpy as np
@@ -20,7 +21,7 @@ def test_recovers_joint_offsets_within_three_reported_sigma(robot, seed, request
     truth, samples = _data(profile, seed, 100)
     result = calibrate(profile, samples)
     assert result.success and result.converged
-    true_zero = truth.zero(profile)
+    true_zero = truth.encoder_zero
     for j in (2, 3, 4, 5):
         std = result.encoder_zero_std[j - 1]
         assert 0 < std < 20, f"joint {j}: std {std} counts"
@@ -37,8 +38,9 @@ def test_recovers_sensor_and_planes_within_three_sigma(mc70_3planes):
     truth, samples = _data(mc70_3planes, 5, 120)
     result = calibrate(mc70_3planes, samples)
     names = result.names
-    expected = {"sensor.o_x": truth.origin[0], "sensor.o_y": truth.origin[1], "sensor.o_z": truth.origin[2],
-                "sensor.phi_y": truth.phi[0], "sensor.phi_z": truth.phi[1]}
+    expected = {"sensor.o_x": truth.sensor_origin[0], "sensor.o_y": truth.sensor_origin[1],
+                "sensor.o_z": truth.sensor_origin[2], "sensor.phi_y": truth.sensor_phi[0],
+                "sensor.phi_z": truth.sensor_phi[1]}
     for k in range(3):
         for c, axis in enumerate("xyz"):
             expected[f"plane{k + 1}.n_{axis}"] = truth.n_tildes[k, c]
@@ -60,7 +62,7 @@ def test_joints_1_and_6_are_named_unidentifiable_on_one_plane(mc70):
     assert data["encoder_zero_counts"][0] == mc70.zero[0]
     assert data["encoder_zero_std_counts"][5] == 0
     # The identifiable joints are still recovered.
-    true_zero = truth.zero(mc70)
+    true_zero = truth.encoder_zero
     for j in (2, 3, 4, 5):
         assert abs(result.encoder_zero[j - 1] - true_zero[j - 1]) < 3 * result.encoder_zero_std[j - 1]
 
@@ -100,11 +102,11 @@ def test_iteration_limit_and_history(mc70):
 def test_large_initial_errors_converge_with_damping(mc70):
     rng = np.random.default_rng(10)
     truth = make_truth(mc70, rng, joint_error=0.02)
-    truth.phi = truth.phi + [0.05, -0.05]
+    truth = dataclasses.replace(truth, sensor_phi=truth.sensor_phi + [0.05, -0.05])
     samples = make_samples(mc70, truth, rng, 80)
     result = calibrate(mc70, samples)
     assert result.converged
-    true_zero = truth.zero(mc70)
+    true_zero = truth.encoder_zero
     for j in (2, 3, 4, 5):
         assert abs(result.encoder_zero[j - 1] - true_zero[j - 1]) < 3 * result.encoder_zero_std[j - 1]
 

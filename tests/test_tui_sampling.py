@@ -20,7 +20,7 @@ import tomli_w
 from textual.widgets import Checkbox, Input, RadioSet
 
 from planecal_core import load_profile, load_samples
-from planecal_core.sim import CellTruth
+from planecal_core.truth import load_truth
 from planecal_tui import CellChoice, make_app
 from planecal_tui.screens import OptimizationScreen, PathDialog, SamplingScreen
 from planecal_tui.widgets import CellSettings, CellState, SampleTable
@@ -152,7 +152,7 @@ async def sample_and_optimize(tmp_path, cell, count, via_calibration):
         assert f"written to {saved_path}" in message(app)
 
     saved = load_profile(saved_path)
-    truth = CellTruth.read_json(truth_path)
+    truth = load_truth(truth_path)
     joints = [j - 1 for j in result.joints]
     error = np.abs(saved.zero - truth.encoder_zero)[joints]
     assert np.all(error <= 3 * result.encoder_zero_std[joints]), (error, result.encoder_zero_std[joints])

@@ -34,8 +34,8 @@ dataclasses with ``to_dict()`` for JSON)::
     # writes the plan for planecal_core.sampling's "poses" plans).
     plan = plan_poses(profile, counts, planes, 50)        # .index, .counts, .identifiability
 
-    # On a simulated cell (truth = load_truth("truth.json") or
-    # ground_truth_from_sim(sim_truth)): ISO 9283 AP_p / AD_p and flange grid,
+    # On a simulated cell (truth = planecal_core.truth.load_truth("truth.json"),
+    # or a simulated cell's .truth): ISO 9283 AP_p / AD_p and flange grid,
     # gauge block, planned-vs-random spread.
     accuracy = accuracy_test(result, truth)                # .before / .after (.ap, .ad_max)
 
@@ -47,7 +47,6 @@ from .identifiability import Identifiability, JointPrecision, identifiability, i
 from .planning import DesignComparison, PosePlan, compare_designs, plan_poses
 from .report import render_markdown, report_data, write_report
 from .subsets import Bootstrap, SubsetAnalysis, SubsetRow, subset_analysis
-from .truth import GroundTruth, ground_truth_from_sim, load_truth, truth_from_dict
 from .validation import (
     GaugeBlock,
     GaugeMeasurement,
@@ -79,15 +78,11 @@ __all__ = [
     "place_gauge_block",
     "pose_accuracy",
     "simulate_gauge_block",
-    "GroundTruth",
     "Identifiability",
     "JointPrecision",
     "SubsetAnalysis",
     "SubsetRow",
-    "ground_truth_from_sim",
     "identifiability",
     "identifiability_of_result",
-    "load_truth",
     "subset_analysis",
-    "truth_from_dict",
 ]

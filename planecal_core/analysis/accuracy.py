@@ -20,13 +20,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from itertools import combinations
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..encoder import counts_from_joints, joints_from_counts
 from ..errors import InputError
 from ..ik import joints_for_beam
 from ..kinematics import flange2base_transforms
+
+if TYPE_CHECKING:
+    from ..calibration import CalibrationResult
+    from ..profile import Profile
+    from ..truth import CellTruth
 
 #: Joint repeatability noise of a visit, rad (the simulated cell's joint noise).
 JOINT_NOISE = 2e-5
@@ -34,7 +41,8 @@ JOINT_NOISE = 2e-5
 DIAGONAL_SHARE = 0.1
 
 
-def flange_errors(profile, controller_zero, truth, qs):
+def flange_errors(profile: Profile, controller_zero: NDArray[np.float64], truth: CellTruth,
+                  qs: NDArray[np.float64]) -> NDArray[np.float64]:
     """Flange position errors of commanded joints.
 
     Parameters
@@ -42,7 +50,7 @@ def flange_errors(profile, controller_zero, truth, qs):
     profile : Profile
     controller_zero : ndarray, shape (6,)
         Zero references the controller uses, counts.
-    truth : GroundTruth
+    truth : CellTruth
     qs : ndarray, shape (n, 6)
         Joints the controller commands, rad.
 
@@ -56,7 +64,7 @@ def flange_errors(profile, controller_zero, truth, qs):
     return truth.flange_positions(profile, counts) - commanded
 
 
-@dataclass
+@dataclass(frozen=True)
 class IsoCube:
     """An ISO 9283 test cube, edges parallel to the base axes.
 
@@ -70,11 +78,11 @@ class IsoCube:
         The flange z axis at every pose, base frame.
     """
 
-    centre: np.ndarray
+    centre: NDArray[np.float64]
     edge: float
-    direction: np.ndarray
+    direction: NDArray[np.float64]
 
-    def positions(self):
+    def positions(self) -> NDArray[np.float64]:
         """P1 (the centre) to P5 on the diagonals of the measuring plane, shape (5, 3).
 
         The measuring plane is the diagonal plane through the cube's edges at
@@ -87,7 +95,7 @@ class IsoCube:
         return np.vstack([self.centre, corners + DIAGONAL_SHARE * (opposite - corners)])
 
 
-def cube_in_volume(profile, counts, share=0.8):
+def cube_in_volume(profile: Profile, counts: NDArray[np.int64], share: float = 0.8) -> IsoCube:
     """The largest test cube centred in the flange positions' bounding box.
 
     Parameters
@@ -109,7 +117,8 @@ def cube_in_volume(profile, counts, share=0.8):
     return IsoCube((lo + hi) / 2, float(share * np.min(hi - lo)), z / np.linalg.norm(z))
 
 
-def joints_for_positions(profile, positions, direction, seeds):
+def joints_for_positions(profile: Profile, positions: NDArray[np.float64], direction: NDArray[np.float64],
+                         seeds: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Nominal inverse kinematics: flange at each position, flange z along `direction`.
 
     Parameters
@@ -137,7 +146,7 @@ def joints_for_positions(profile, positions, direction, seeds):
     return np.array(out).reshape(-1, 6), reached
 
 
-@dataclass
+@dataclass(frozen=True)
 class PoseAccuracy:
     """ISO 9283 pose accuracy of one controller state.
 
@@ -151,25 +160,27 @@ class PoseAccuracy:
         Distance accuracy AD_p of each pair ``"P2-P4"``, m.
     """
 
-    ap: np.ndarray
-    ap_xyz: np.ndarray
-    ad: dict
+    ap: NDArray[np.float64]
+    ap_xyz: NDArray[np.float64]
+    ad: dict[str, float]
 
     @property
-    def ap_max(self):
+    def ap_max(self) -> float:
+        """The largest AP_p, m."""
         return float(self.ap.max())
 
     @property
-    def ad_max(self):
+    def ad_max(self) -> float:
+        """The largest AD_p, m."""
         return float(max(self.ad.values()))
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         return {"ap_mm": (self.ap * 1e3).tolist(), "ap_max_mm": self.ap_max * 1e3,
                 "ap_xyz_mm": (self.ap_xyz * 1e3).tolist(),
                 "ad_mm": {k: v * 1e3 for k, v in self.ad.items()}, "ad_max_mm": self.ad_max * 1e3}
 
 
-@dataclass
+@dataclass(frozen=True)
 class AccuracyTest:
     """Before and after calibration, on the same poses.
 
@@ -186,12 +197,12 @@ class AccuracyTest:
     cube: IsoCube
     before: PoseAccuracy
     after: PoseAccuracy
-    grid_before: np.ndarray
-    grid_after: np.ndarray
+    grid_before: NDArray[np.float64]
+    grid_after: NDArray[np.float64]
     grid_points: int
 
-    def to_dict(self):
-        def stats(e):
+    def to_dict(self) -> dict[str, Any]:
+        def stats(e: NDArray[np.float64]) -> dict[str, float]:
             return {"mean_mm": float(e.mean() * 1e3), "rms_mm": float(np.sqrt(np.mean(e**2)) * 1e3),
                     "max_mm": float(e.max() * 1e3)}
 
@@ -204,11 +215,17 @@ class AccuracyTest:
         }
 
 
-def pose_accuracy(profile, controller_zero, truth, qs, cycles=30, rng=None, joint_noise=JOINT_NOISE):
+def pose_accuracy(profile: Profile, controller_zero: NDArray[np.float64], truth: CellTruth, qs: NDArray[np.float64],
+                  cycles: int = 30, rng: np.random.Generator | None = None,
+                  joint_noise: float = JOINT_NOISE) -> PoseAccuracy:
     """AP_p and AD_p of commanded poses visited `cycles` times (seed 3.2, eq. 3.1-3.2).
 
     Parameters
     ----------
+    profile : Profile
+    controller_zero : ndarray, shape (6,)
+        Zero references the controller uses, counts.
+    truth : CellTruth
     qs : ndarray, shape (n_poses, 6)
         Commanded joints of P1..Pn (nominal kinematics), rad.
     cycles : int
@@ -237,7 +254,8 @@ def pose_accuracy(profile, controller_zero, truth, qs, cycles=30, rng=None, join
     return PoseAccuracy(np.linalg.norm(ap_xyz, axis=1), ap_xyz, ad)
 
 
-def accuracy_test(result, truth, cube=None, grid=3, cycles=30, rng=None):
+def accuracy_test(result: CalibrationResult, truth: CellTruth, cube: IsoCube | None = None, grid: int = 3,
+                  cycles: int = 30, rng: np.random.Generator | None = None) -> AccuracyTest:
     """ISO 9283 test cube and flange error grid, before and after a calibration.
 
     Parameters
@@ -245,7 +263,7 @@ def accuracy_test(result, truth, cube=None, grid=3, cycles=30, rng=None):
     result : CalibrationResult
         Its samples' poses define the calibrated volume and seed the
         inverse kinematics.
-    truth : GroundTruth
+    truth : CellTruth
     cube : IsoCube, optional
         Default `cube_in_volume` of the samples.
     grid : int

@@ -172,7 +172,7 @@ def simulated_spread(profile, truth, counts, planes, draw, repeats, rng, laser_n
 
     Parameters
     ----------
-    truth : GroundTruth
+    truth : CellTruth
     counts : ndarray, shape (n_candidates, 6)
     planes : ndarray, shape (n_candidates,)
     draw : callable() -> ndarray of int

@@ -14,22 +14,29 @@ known.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from ..calibration import calibrate
+from ..calibration import CalibrationResult, calibrate
 from ..encoder import counts_from_joints, joints_from_counts
 from ..errors import InputError
 from ..ik import joints_for_beam
 from ..model import SystemModel, actuators_from_counts, beams_from_joints
-from ..plane import n_tilde_from_point_normal
+from ..plane import distances_to_plane, n_tilde_from_point_normal
 from ..sensor import beam_from_phi
+
+if TYPE_CHECKING:
+    from ..profile import Profile
+    from ..samples import SampleSet
+    from ..truth import CellTruth
 
 #: Default share of the samples the hold-out fit uses (the seed used 50 of ~180).
 DEFAULT_TRAIN_SHARE = 0.3
 
 
-@dataclass
+@dataclass(frozen=True)
 class ErrorStats:
     """Model errors (measured minus predicted) of a set of samples, mm."""
 
@@ -40,16 +47,17 @@ class ErrorStats:
     std: float
 
     @classmethod
-    def of(cls, errors):
+    def of(cls, errors: ArrayLike) -> ErrorStats:
+        """The statistics of errors in m, shape (n,)."""
         e = np.asarray(errors) * 1e3
         return cls(len(e), float(np.sqrt(np.mean(e**2))), float(np.max(np.abs(e))), float(e.mean()), float(e.std()))
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         return {"count": self.count, "rms_mm": self.rms, "max_abs_mm": self.max_abs, "mean_mm": self.mean,
                 "std_mm": self.std}
 
 
-@dataclass
+@dataclass(frozen=True)
 class HoldoutResult:
     """Hold-out validation (seed 8.4).
 
@@ -68,22 +76,24 @@ class HoldoutResult:
         m.
     """
 
-    train_rows: np.ndarray
-    test_rows: np.ndarray
+    train_rows: NDArray[np.int64]
+    test_rows: NDArray[np.int64]
     before: ErrorStats
     after: ErrorStats
     fit: ErrorStats
-    result: object
-    errors_before: np.ndarray
-    errors_after: np.ndarray
+    result: CalibrationResult
+    errors_before: NDArray[np.float64]
+    errors_after: NDArray[np.float64]
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         return {"train_samples": len(self.train_rows), "validation_samples": len(self.test_rows),
                 "validation_before": self.before.to_dict(), "validation_after": self.after.to_dict(),
                 "fit_after": self.fit.to_dict()}
 
 
-def holdout_validation(profile, samples, train=DEFAULT_TRAIN_SHARE, rng=None, joints=None):
+def holdout_validation(profile: Profile, samples: SampleSet, train: int | float = DEFAULT_TRAIN_SHARE,
+                       rng: np.random.Generator | None = None,
+                       joints: tuple[int, ...] | None = None) -> HoldoutResult:
     """Fit on a random part of the samples, validate on the rest (seed 8.4).
 
     Parameters
@@ -122,7 +132,7 @@ def holdout_validation(profile, samples, train=DEFAULT_TRAIN_SHARE, rng=None, jo
     )
 
 
-def beam_points(profile, counts, distances):
+def beam_points(profile: Profile, counts: ArrayLike, distances: ArrayLike) -> NDArray[np.float64]:
     """Measured points ``o + d z`` in the base frame under a profile (seed eq. 6.13).
 
     Parameters
@@ -142,19 +152,27 @@ def beam_points(profile, counts, distances):
     return origins + np.asarray(distances)[:, None] * directions
 
 
-def fit_plane(points):
-    """Least-squares plane through points: (centroid, unit normal, rms distance).
+def fit_plane(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """Least-squares plane through points.
 
     Parameters
     ----------
     points : ndarray, shape (n, 3), n >= 3
+
+    Returns
+    -------
+    centroid : ndarray, shape (3,)
+    normal : ndarray, shape (3,)
+        Unit.
+    rms : float
+        RMS distance of the points from the plane.
     """
     centroid = points.mean(axis=0)
     _, s, Vt = np.linalg.svd(points - centroid)
     return centroid, Vt[-1], float(s[-1] / np.sqrt(len(points)))
 
 
-@dataclass
+@dataclass(frozen=True)
 class GaugeBlock:
     """A block whose two parallel faces are `length` apart.
 
@@ -170,13 +188,13 @@ class GaugeBlock:
         The four points on each face sit at +-`half_width` around its centre, m.
     """
 
-    centre: np.ndarray
-    axis: np.ndarray
+    centre: NDArray[np.float64]
+    axis: NDArray[np.float64]
     length: float
     half_width: float = 0.004
 
 
-@dataclass
+@dataclass(frozen=True)
 class GaugeMeasurement:
     """A gauge block measured with a model.
 
@@ -193,21 +211,23 @@ class GaugeMeasurement:
 
     length: float
     parallelism_deg: float
-    flatness: tuple
+    flatness: tuple[float, float]
     true_length: float | None = None
 
     @property
-    def error(self):
+    def error(self) -> float | None:
+        """Measured minus true length, m, when the true length is known."""
         return None if self.true_length is None else self.length - self.true_length
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         return {"length_mm": self.length * 1e3, "parallelism_deg": self.parallelism_deg,
                 "flatness_mm": [f * 1e3 for f in self.flatness],
                 "true_length_mm": None if self.true_length is None else self.true_length * 1e3,
                 "error_mm": None if self.error is None else self.error * 1e3}
 
 
-def measure_gauge_block(profile, counts_a, distances_a, counts_b, distances_b, true_length=None):
+def measure_gauge_block(profile: Profile, counts_a: ArrayLike, distances_a: ArrayLike, counts_b: ArrayLike,
+                        distances_b: ArrayLike, true_length: float | None = None) -> GaugeMeasurement:
     """Length of a block from readings on its two faces (seed 9.3, "Validation tests").
 
     Parameters
@@ -232,7 +252,8 @@ def measure_gauge_block(profile, counts_a, distances_a, counts_b, distances_b, t
     return GaugeMeasurement(float(length), angle, (fa, fb), true_length)
 
 
-def gauge_block_poses(profile, block, seeds, stand_off=0.08):
+def gauge_block_poses(profile: Profile, block: GaugeBlock, seeds: ArrayLike,
+                      stand_off: float = 0.08) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Encoder counts that aim the beam at four points on each face.
 
     The beam meets each face square-on from `stand_off`; the robot moves
@@ -283,7 +304,8 @@ def gauge_block_poses(profile, block, seeds, stand_off=0.08):
     return out[0], out[1]
 
 
-def simulate_gauge_block(profile, truth, block, seeds, rng=None, laser_noise=0.0):
+def simulate_gauge_block(profile: Profile, truth: CellTruth, block: GaugeBlock, seeds: ArrayLike,
+                         rng: np.random.Generator | None = None, laser_noise: float = 0.0) -> GaugeMeasurement:
     """Measure a block on a simulated cell with `profile`'s model.
 
     The robot aims with `profile`; the laser reads the true distance to the
@@ -294,11 +316,12 @@ def simulate_gauge_block(profile, truth, block, seeds, rng=None, laser_noise=0.0
     ----------
     profile : Profile
         The model under test (nominal or calibrated).
-    truth : GroundTruth
+    truth : CellTruth
     block : GaugeBlock
     seeds : ndarray, shape (k, 6)
         See `gauge_block_poses`.
     rng : numpy.random.Generator, optional
+        Needed when `laser_noise` > 0.
     laser_noise : float
         m.
 
@@ -312,8 +335,9 @@ def simulate_gauge_block(profile, truth, block, seeds, rng=None, laser_noise=0.0
     for side, counts in ((-1.0, counts_a), (1.0, counts_b)):
         n_tilde = n_tilde_from_point_normal(block.centre + side * block.length / 2 * axis, side * axis)
         origins, beams = truth.beams(profile, counts)
-        d = (1.0 - origins @ n_tilde) / (beams @ n_tilde)
+        d = distances_to_plane(np.broadcast_to(n_tilde, origins.shape), origins, beams)
         if laser_noise > 0:
+            assert rng is not None, "noisy readings need an rng"
             d = d + rng.normal(0.0, laser_noise, len(d))
         readings.append(d)
     return measure_gauge_block(profile, counts_a, readings[0], counts_b, readings[1], true_length=block.length)
@@ -325,7 +349,8 @@ BLOCK_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.7071, 0.7071, 0.0], 
                        [0.0, 0.0, 1.0]])
 
 
-def place_gauge_block(profile, centre, length, seeds, half_width=0.004):
+def place_gauge_block(profile: Profile, centre: ArrayLike, length: float, seeds: ArrayLike,
+                      half_width: float = 0.004) -> GaugeBlock:
     """A gauge block at `centre` whose both faces the robot can measure.
 
     Tries the directions of `BLOCK_AXES` in turn.
@@ -346,8 +371,9 @@ def place_gauge_block(profile, centre, length, seeds, half_width=0.004):
     InputError
         When no direction lets the beam reach both faces.
     """
+    centre = np.asarray(centre, dtype=float)
     for axis in BLOCK_AXES:
-        block = GaugeBlock(np.asarray(centre, dtype=float), axis / np.linalg.norm(axis), length, half_width)
+        block = GaugeBlock(centre, axis / np.linalg.norm(axis), length, half_width)
         try:
             gauge_block_poses(profile, block, seeds)
         except InputError:

@@ -14,6 +14,7 @@ from ..errors import InputError
 from ..hal.motion_process import raise_priority
 from ..profile import load_profile
 from ..sim import LaserEmulator, RtEmulator, SimCell, make_truth
+from ..truth import save_truth
 
 
 def add_parser(sub):
@@ -32,7 +33,7 @@ def run(args):
     profile = load_profile(args.profile)
     truth = make_truth(profile, args.seed)
     if args.truth:
-        truth.write_json(args.truth)
+        save_truth(truth, args.truth)
     cell = SimCell(profile, truth=truth, seed=args.seed)
     # It stands in for a real-time system: a starved emulator would look like a silent RT system.
     raise_priority()

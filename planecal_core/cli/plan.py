@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 
 import numpy as np
 
 from ..analysis.planning import CRITERIA, compare_designs, plan_poses
-from ..analysis.truth import check_truth, load_truth
 from ..profile import load_profile
 from ..samples import load_poses, save_poses
+from ..truth import CellTruth, check_truth, load_truth
 from .analyze import _nonneg_int
 from ._args import joint_list, number, positive_int
 
@@ -18,7 +19,8 @@ from ._args import joint_list, number, positive_int
 _noise_mm = number(float, lambda v: 0 < v < 10, "a reading noise in mm between 0 and 10")
 
 
-def add_parser(sub):
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Add ``planecal plan`` to the command line's sub-commands."""
     p = sub.add_parser("plan", help="choose N sample poses from candidates to determine the offsets best")
     p.add_argument("candidates", help="candidate poses: a sample file or a pose file (q1..q6 plane)")
     p.add_argument("--profile", required=True, help="robot and cell profile (TOML)")
@@ -37,13 +39,14 @@ def add_parser(sub):
     p.set_defaults(run=run)
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
+    """Plan, and compare with random poses on the truth of ``--compare``; the exit status."""
     profile = load_profile(args.profile)
     candidates = load_poses(args.candidates, profile)
     for warning in candidates.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     counts, planes = candidates.counts, candidates.planes
-    truth = None
+    truth: CellTruth | None = None
     if args.compare:
         truth = load_truth(args.compare)
         check_truth(truth, profile, args.compare)

@@ -10,13 +10,13 @@ import numpy as np
 from ..analysis.accuracy import accuracy_test
 from ..analysis.report import write_report
 from ..analysis.subsets import DEFAULT_REPEATS, DEFAULT_SIZES, subset_analysis
-from ..analysis.truth import check_truth, load_truth
 from ..analysis.validation import holdout_validation, place_gauge_block, simulate_gauge_block
 from ..calibration import calibrate
 from ..encoder import joints_from_counts
 from ..errors import InputError
 from ..profile import load_profile
 from ..samples import load_samples
+from ..truth import check_truth, load_truth
 from .analyze import _nonneg_int, size_list
 from ._args import joint_list, number, positive_int
 

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 from ..profile import load_profile
-from ..sampling import parse_planes, simulate_samples
+from ..sampling import parse_planes
+from ..sim import simulate_samples
 from .sample import add_pose_options, load_pose_option, progress_printer, report_skipped
 
 
-def add_parser(sub):
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Add ``planecal simulate`` to the command line's sub-commands."""
     p = sub.add_parser("simulate", help="write the samples of a simulated cell (random or planned poses) and its "
                                         "hidden truth")
     p.add_argument("--profile", required=True, help="robot and cell profile (TOML)")
@@ -20,7 +23,8 @@ def add_parser(sub):
     p.set_defaults(run=run)
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
+    """Write the samples and the truth; the exit status."""
     profile = load_profile(args.profile)
     planes = parse_planes(args.planes, len(profile.planes))
     poses = load_pose_option(args, profile, planes)

@@ -42,15 +42,15 @@ run ends with the fault's message and every sample so far is on disk.
 The software is not the safety device: the teach pendant's enabling switch
 is (seed 7.3.1); the robot moves only while it is held.
 
-Without the real-time loop: `simulate_samples` (``planecal simulate``), on
-random poses or, with ``poses=(counts, planes)``, on given ones.
+Without the real-time loop: `planecal_core.sim.simulate_samples`
+(``planecal simulate``), on random poses or, with ``poses=(counts,
+planes)``, on given ones.
 """
 
 from .laser_read import LaserRead, stable_read
 from .planner import (KINDS, Plan, PlanTarget, SkippedPose, calibration_joints, distance_bias_mm, parse_planes,
                       plan_path, predicted_distance_mm)
 from .runner import RunEvent, RunSnapshot, SampleRow, SamplingRun, run_plan
-from .simulate import SimulationResult, simulate_samples
 from .steps import DWELL_CYCLES, step_rows, via_point_count, with_dwell
 
 
@@ -95,7 +95,6 @@ __all__ = [
     "RunSnapshot",
     "SampleRow",
     "SamplingRun",
-    "SimulationResult",
     "SkippedPose",
     "calibration_joints",
     "distance_bias_mm",
@@ -105,7 +104,6 @@ __all__ = [
     "plan_path",
     "predicted_distance_mm",
     "run_plan",
-    "simulate_samples",
     "stable_read",
     "step_rows",
     "via_point_count",

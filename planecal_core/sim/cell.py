@@ -18,14 +18,20 @@ from __future__ import annotations
 
 import threading
 from collections import deque
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from ..encoder import joints_from_counts
 from ..hal.rt_protocol import BIT_JUMP_LIMIT
-from ..kinematics import flange2base
+from ..model import beams_from_joints
+from ..plane import distances_to_plane
 from ..sensor import beam_from_phi
 from .truth import make_truth
+
+if TYPE_CHECKING:
+    from ..profile import Profile
+    from ..truth import CellTruth
 
 
 class SimCell:
@@ -49,8 +55,9 @@ class SimCell:
         Standard deviation of a laser reading, mm.
     """
 
-    def __init__(self, profile, truth=None, seed=None, start_counts=None, servo_lag_cycles=3.0,
-                 joint_noise=2e-5, laser_noise_mm=0.002):
+    def __init__(self, profile: Profile, truth: CellTruth | None = None, seed: int | None = None,
+                 start_counts: ArrayLike | None = None, servo_lag_cycles: float = 3.0, joint_noise: float = 2e-5,
+                 laser_noise_mm: float = 0.002) -> None:
         self.profile = profile
         self.truth = truth if truth is not None else make_truth(profile, seed)
         self.rng = np.random.default_rng(None if seed is None else seed + 1)
@@ -67,21 +74,21 @@ class SimCell:
         self._draw_pose_errors()
         self._target = self.reference + self.delta + self.within_count
         self.braked = False
-        self.brake_reason = None
+        self.brake_reason: str | None = None
         self.rt_silent = False
         self.laser_silent = False
         self.messages = 0
         #: The last command messages received, (message number, delta), for tests.
-        self.command_log = deque(maxlen=100_000)
+        self.command_log: deque[tuple[int, NDArray[np.int64]]] = deque(maxlen=100_000)
         self._lock = threading.RLock()
 
-    def _draw_pose_errors(self):
+    def _draw_pose_errors(self) -> None:
         self.deflection = self.rng.normal(0.0, self.joint_noise, 6)
         self.within_count = self.rng.uniform(-0.5, 0.5, 6)
 
     # --- robot -----------------------------------------------------------
 
-    def command(self, delta):
+    def command(self, delta: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]] | None:
         """One RT command message: brake check, then one servo cycle.
 
         Parameters
@@ -110,17 +117,17 @@ class SimCell:
                 return None
             return self.reference.copy(), self.current_counts()
 
-    def brake(self, reason="brake applied"):
+    def brake(self, reason: str = "brake applied") -> None:
         """Stop the robot where it is, as the controller's brakes do."""
         with self._lock:
             self.braked = True
             self.brake_reason = reason
 
-    def current_counts(self):
+    def current_counts(self) -> NDArray[np.int64]:
         """Encoder counts, shape (6,), int64."""
         return np.rint(self.position).astype(np.int64)
 
-    def place(self, counts):
+    def place(self, counts: ArrayLike) -> None:
         """Put the robot at rest at `counts` (for runs without the real-time loop).
 
         Parameters
@@ -133,44 +140,41 @@ class SimCell:
             self._target = self.reference + self.delta + self.within_count
             self.position = self._target.copy()
 
-    def joints(self):
+    def joints(self) -> NDArray[np.float64]:
         """The arm's true joint angles, shape (6,), rad."""
         with self._lock:
-            t = self.truth
-            return joints_from_counts(self.position, t.encoder_zero, self.profile.gain,
-                                      self.profile.coupling) + self.deflection
+            return self.truth.joints(self.profile, self.position) + self.deflection
 
     # --- laser -----------------------------------------------------------
 
-    def beam(self):
+    def beam(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """True beam origin and direction in the base frame, shapes (3,), (3,)."""
-        T = flange2base(self.profile.dh, self.joints())
-        R = T[:3, :3]
-        return R @ self.truth.sensor_origin + T[:3, 3], R @ beam_from_phi(self.truth.sensor_phi)
+        t = self.truth
+        origins, directions = beams_from_joints(self.profile.dh, self.joints()[None, :], t.sensor_origin,
+                                                beam_from_phi(t.sensor_phi))
+        return origins[0], directions[0]
 
-    def distance_mm(self):
-        """Noise-free distance to the nearest plate in range, mm, or None."""
+    def distance_mm(self) -> float | None:
+        """Noise-free distance to the nearest plate in range, mm, or None.
+
+        A plate counts when the beam meets its front (the side its normal
+        points to) ahead of the sensor and within its extent.
+        """
         origin, direction = self.beam()
+        plates = self.truth.plates
+        beams = (np.broadcast_to(origin, (len(plates), 3)), np.broadcast_to(direction, (len(plates), 3)))
         best = None
-        for plate in self.truth.plates:
-            facing = float(np.dot(plate.normal, direction))
-            if facing >= 0:
+        for plate, d in zip(plates, distances_to_plane(self.truth.n_tildes, *beams)):
+            if np.dot(plate.normal, direction) >= 0 or not d > 0 or (best is not None and d >= best):
                 continue
-            t = float(np.dot(plate.normal, plate.point - origin)) / facing
-            if t <= 0 or (best is not None and t >= best):
-                continue
-            if plate.size is not None:
-                hit = origin + t * direction - plate.point
-                u, v = np.dot(hit, plate.x_axis), np.dot(hit, plate.y_axis)
-                if not (0 <= u <= plate.size[0] and 0 <= v <= plate.size[1]):
-                    continue
-            best = t
+            if plate.contains(origin + d * direction)[0]:
+                best = float(d)
         if best is None:
             return None
         lo, hi = self.profile.sensor_range
         return best * 1e3 if lo <= best <= hi else None
 
-    def laser_reading(self):
+    def laser_reading(self) -> float | None:
         """One laser measurement, mm with noise, or None out of range."""
         with self._lock:
             d = self.distance_mm()

@@ -1,31 +1,44 @@
-"""Sampling without the real-time loop: the same plan and readings, at once.
+"""Sampling the simulated cell without the real-time loop: the same plan and readings, at once.
 
 `simulate_samples` plans the poses (random, or given ones) as a sampling run
 does, puts the simulated robot at rest on each one and takes the same stable
-read without waiting, for fast tests and demos (``planecal simulate``).
+read without waiting, for fast tests and demos (``planecal simulate``). It
+lives with the simulator, not in `planecal_core.sampling`, so that sampling
+never depends on the simulated cell.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..encoder import counts_from_joints
 from ..samples import SampleWriter
-from ..sim.cell import SimCell
-from ..sim.truth import make_truth
-from .laser_read import stable_read
-from .planner import calibration_joints, distance_bias_mm, plan_path
+from ..sampling.laser_read import stable_read
+from ..sampling.planner import Plan, calibration_joints, distance_bias_mm, plan_path
+from ..truth import CellTruth, save_truth
+from .cell import SimCell
+from .truth import make_truth
+
+if TYPE_CHECKING:
+    from ..profile import Profile
 
 
-@dataclass
+@dataclass(frozen=True)
 class SimulationResult:
     """What `simulate_samples` wrote.
 
     Attributes
     ----------
-    samples, bad_reads, rejected, unreachable : int
+    samples, bad_reads : int
+        Readings written, good and bad.
+    rejected, unreachable : int
+        Poses left out by the collision check and the joint limits.
     truth : CellTruth
     plan : Plan
     """
@@ -34,12 +47,14 @@ class SimulationResult:
     bad_reads: int
     rejected: int
     unreachable: int
-    truth: object
-    plan: object
+    truth: CellTruth
+    plan: Plan
 
 
-def simulate_samples(profile, count, out, truth_path=None, seed=0, fixed_distance_mm=0.0, random_orientation=True,
-                     planes=None, on_sample=None, poses=None):
+def simulate_samples(profile: Profile, count: int, out: str | Path, truth_path: str | Path | None = None,
+                     seed: int = 0, fixed_distance_mm: float = 0.0, random_orientation: bool = True,
+                     planes: list[int] | None = None, on_sample: Callable[[int, int], None] | None = None,
+                     poses: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None) -> SimulationResult:
     """Sample a simulated cell from its calibration position, without timing.
 
     Parameters
@@ -50,13 +65,13 @@ def simulate_samples(profile, count, out, truth_path=None, seed=0, fixed_distanc
     out : str or Path
         New sample file.
     truth_path : str or Path, optional
-        Where to write the hidden truth (JSON).
+        Where to write the hidden truth (JSON, `save_truth`).
     seed : int
         Seeds the truth, the noise and the poses.
     fixed_distance_mm, random_orientation, planes
         As `plan_path`.
     on_sample : callable (int done, int total), optional
-    poses : tuple (counts, planes), optional
+    poses : tuple (counts (n, 6), planes (n,)), optional
         Given poses to sample in order instead of random ones, as
         `plan_path`'s; those on `planes` are visited.
 
@@ -73,7 +88,7 @@ def simulate_samples(profile, count, out, truth_path=None, seed=0, fixed_distanc
     plan = plan_path(profile, cell.reference, cell.delta, "samples" if poses is None else "poses", count,
                      fixed_distance_mm, random_orientation, planes, seed=seed, distance_bias_mm=bias, poses=poses)
     if truth_path is not None:
-        truth.write_json(truth_path)
+        save_truth(truth, truth_path)
     good = bad = 0
     with SampleWriter(out, comments=[f"simulated cell, seed {seed}"]) as writer:
         for i, target in enumerate(plan.targets):
