@@ -7,6 +7,8 @@ The public API::
     result = calibrate(profile, samples)
     result.to_dict()
     poses = load_poses("poses.txt", profile)   # .counts, .planes: poses to sample
+    profile.sampling.buffer_size, profile.planes[0].n_tilde   # frozen sections, plates
+    truth = load_truth("truth.json")           # a cell's hidden truth (simulated cell)
 """
 
 from .calibration import CalibrationResult, calibrate
@@ -14,19 +16,21 @@ from .encoder import counts_from_joints, joints_from_counts
 from .errors import DeviceError, InputError, ModelError, PlanecalError
 from .kinematics import flange2base, flange2base_transforms, geometric_jacobians
 from .model import ParameterLayout, SystemModel, actuators_from_counts
-from .plane import n_tilde_from_point_normal, point_normal_from_n_tilde
-from .profile import Plane, Profile, load_profile, save_profile
+from .plane import Plate, distances_to_plane, n_tilde_from_point_normal, point_normal_from_n_tilde
+from .profile import Profile, load_profile, save_profile
 from .samples import PoseSet, SampleSet, SampleWriter, load_poses, load_samples, save_poses
 from .sensor import beam_from_phi
+from .truth import CellTruth, load_truth, save_truth
 
 __all__ = [
     "CalibrationResult",
+    "CellTruth",
     "DeviceError",
     "InputError",
     "ModelError",
     "ParameterLayout",
     "PlanecalError",
-    "Plane",
+    "Plate",
     "PoseSet",
     "Profile",
     "SampleSet",
@@ -36,6 +40,7 @@ __all__ = [
     "beam_from_phi",
     "calibrate",
     "counts_from_joints",
+    "distances_to_plane",
     "flange2base",
     "flange2base_transforms",
     "geometric_jacobians",
@@ -43,8 +48,10 @@ __all__ = [
     "load_poses",
     "load_profile",
     "load_samples",
+    "load_truth",
     "n_tilde_from_point_normal",
     "point_normal_from_n_tilde",
     "save_poses",
     "save_profile",
+    "save_truth",
 ]
