@@ -19,11 +19,69 @@ zero reference is ``zero - gain * delta``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import Enum
+from functools import cached_property
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .kinematics import flange2base_transforms, joint_axes, link2base_transforms
 from .sensor import beam_derivative_from_phi, beam_from_phi
+
+if TYPE_CHECKING:
+    from .profile import Profile
+
+
+class ParameterKind(Enum):
+    """What a parameter of the model is, and how it is shown.
+
+    Each member carries a short `key` (for JSON), the `unit` it is shown in
+    and the `display_scale` from SI to that unit. A new kind of parameter is
+    one member here and its block in `ParameterLayout.parameters`: reports,
+    identifiability and correlations read everything from the descriptors.
+    """
+
+    JOINT_OFFSET = ("joint_offset", "mrad", 1e3)
+    SENSOR_ORIGIN = ("sensor_origin", "mm", 1e3)
+    SENSOR_ANGLE = ("sensor_angle", "mrad", 1e3)
+    PLANE = ("plane", "1/m", 1.0)
+
+    def __init__(self, key: str, unit: str, display_scale: float) -> None:
+        self.key = key
+        self.unit = unit
+        self.display_scale = display_scale
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One entry of the parameter vector.
+
+    Attributes
+    ----------
+    index : int
+        Position in the parameter vector.
+    name : str
+        E.g. ``joint2``, ``sensor.o_x``, ``plane1.n_y``.
+    kind : ParameterKind
+    unit : str
+        Unit it is shown in (the vector itself holds SI units and radians).
+    display_scale : float
+        Factor from the vector's value to `unit`.
+    joint : int or None
+        1-based joint the parameter belongs to.
+    plane : int or None
+        0-based plane the parameter belongs to.
+    """
+
+    index: int
+    name: str
+    kind: ParameterKind
+    unit: str
+    display_scale: float
+    joint: int | None = None
+    plane: int | None = None
 
 
 @dataclass(frozen=True)
@@ -37,39 +95,57 @@ class ParameterLayout:
     n_planes : int
     """
 
-    joints: tuple
+    joints: tuple[int, ...]
     n_planes: int
 
     @property
-    def n_joints(self):
+    def n_joints(self) -> int:
         return len(self.joints)
 
     @property
-    def size(self):
+    def size(self) -> int:
         return self.n_joints + 5 + 3 * self.n_planes
 
     @property
-    def origin(self):
+    def origin(self) -> slice:
         return slice(self.n_joints, self.n_joints + 3)
 
     @property
-    def phi(self):
+    def phi(self) -> slice:
         return slice(self.n_joints + 3, self.n_joints + 5)
 
-    def plane(self, k):
+    def plane(self, k: int) -> slice:
+        """Slice of the 0-based plane `k`'s vector."""
         start = self.n_joints + 5 + 3 * k
         return slice(start, start + 3)
 
-    @property
-    def names(self):
-        """Parameter names, e.g. ``joint2``, ``sensor.o_x``, ``plane1.n_y``."""
-        names = [f"joint{j}" for j in self.joints]
-        names += ["sensor.o_x", "sensor.o_y", "sensor.o_z", "sensor.phi_y", "sensor.phi_z"]
-        for k in range(self.n_planes):
-            names += [f"plane{k + 1}.n_x", f"plane{k + 1}.n_y", f"plane{k + 1}.n_z"]
-        return names
+    @cached_property
+    def parameters(self) -> tuple[Parameter, ...]:
+        """The descriptor of every parameter, in vector order, shape (size,)."""
+        blocks: list[tuple[ParameterKind, str, int | None, int | None]] = [
+            (ParameterKind.JOINT_OFFSET, f"joint{j}", j, None) for j in self.joints
+        ]
+        blocks += [(ParameterKind.SENSOR_ORIGIN, f"sensor.o_{axis}", None, None) for axis in "xyz"]
+        blocks += [(ParameterKind.SENSOR_ANGLE, f"sensor.phi_{axis}", None, None) for axis in "yz"]
+        blocks += [(ParameterKind.PLANE, f"plane{k + 1}.n_{axis}", None, k)
+                   for k in range(self.n_planes) for axis in "xyz"]
+        return tuple(Parameter(i, name, kind, kind.unit, kind.display_scale, joint, plane)
+                     for i, (kind, name, joint, plane) in enumerate(blocks))
 
-    def pack(self, offsets, origin, phi, n_tildes):
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Parameter names, e.g. ``joint2``, ``sensor.o_x``, ``plane1.n_y``."""
+        return tuple(p.name for p in self.parameters)
+
+    def of_kind(self, kind: ParameterKind) -> tuple[Parameter, ...]:
+        """The parameters of one kind, in vector order."""
+        return tuple(p for p in self.parameters if p.kind is kind)
+
+    def mask(self, kind: ParameterKind) -> NDArray[np.bool_]:
+        """True at the parameters of one kind, shape (size,)."""
+        return np.array([p.kind is kind for p in self.parameters])
+
+    def pack(self, offsets: ArrayLike, origin: ArrayLike, phi: ArrayLike, n_tildes: ArrayLike) -> NDArray[np.float64]:
         """Parameter vector from its parts.
 
         Parameters
@@ -87,18 +163,25 @@ class ParameterLayout:
         joint_index = [j - 1 for j in self.joints]
         return np.concatenate([np.asarray(offsets)[joint_index], origin, phi, np.ravel(n_tildes)])
 
-    def offsets(self, x):
-        """Actuator offsets of all six joints, shape (6,), zero where not identified."""
+    def offsets(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Actuator offsets of all six joints, shape (6,), zero where not identified.
+
+        Parameters
+        ----------
+        x : ndarray, shape (size,)
+        """
         out = np.zeros(6)
         out[[j - 1 for j in self.joints]] = x[: self.n_joints]
         return out
 
-    def n_tildes(self, x):
-        """Plane vectors, shape (n_planes, 3)."""
+    def n_tildes(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Plane vectors, shape (n_planes, 3), of the parameter vector `x` (size,)."""
         return x[self.n_joints + 5 :].reshape(self.n_planes, 3)
 
 
-def actuators_from_counts(counts, zero, gain):
+def actuators_from_counts(
+    counts: ArrayLike, zero: NDArray[np.float64], gain: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """Nominal actuator angles ``(counts - zero) / gain`` (seed eq. 6.2).
 
     Parameters
@@ -114,7 +197,9 @@ def actuators_from_counts(counts, zero, gain):
     return (np.asarray(counts, dtype=float) - zero) / gain
 
 
-def beams_from_joints(dh, qs, sensor_origin, beam):
+def beams_from_joints(
+    dh: NDArray[np.float64], qs: NDArray[np.float64], sensor_origin: NDArray[np.float64], beam: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Beam origins and directions in the base frame (seed eq. 6.15, 6.16).
 
     Parameters
@@ -138,7 +223,7 @@ def beams_from_joints(dh, qs, sensor_origin, beam):
     return R @ sensor_origin + flange2base[:, :3, 3], R @ beam
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class BeamState:
     """Everything the model and its Jacobian share for one parameter vector.
 
@@ -156,14 +241,14 @@ class BeamState:
         Predicted distances, m (eq. 6.14).
     """
 
-    frames: np.ndarray
-    origins: np.ndarray
-    beams: np.ndarray
-    n_tildes: np.ndarray
-    distances: np.ndarray
+    frames: NDArray[np.float64]
+    origins: NDArray[np.float64]
+    beams: NDArray[np.float64]
+    n_tildes: NDArray[np.float64]
+    distances: NDArray[np.float64]
 
     @property
-    def denominators(self):
+    def denominators(self) -> NDArray[np.float64]:
         """``n~ . z`` per sample, shape (n_samples,)."""
         return np.einsum("ij,ij->i", self.n_tildes, self.beams)
 
@@ -178,23 +263,23 @@ class SystemModel:
     layout : ParameterLayout
     """
 
-    def __init__(self, dh, coupling, layout):
+    def __init__(self, dh: NDArray[np.float64], coupling: NDArray[np.float64], layout: ParameterLayout) -> None:
         self.dh = dh
         self.coupling = coupling
         self.layout = layout
 
     @classmethod
-    def from_profile(cls, profile, joints=None):
-        """The model of a profile, identifying `joints` (default: the profile's)."""
+    def from_profile(cls, profile: Profile, joints: Sequence[int] | None = None) -> SystemModel:
+        """The model of a profile, identifying `joints` (1-based; default: the profile's)."""
         layout = ParameterLayout(tuple(joints or profile.joints), len(profile.planes))
         return cls(profile.dh, profile.coupling, layout)
 
-    def initial_parameters(self, profile):
+    def initial_parameters(self, profile: Profile) -> NDArray[np.float64]:
         """Parameter vector of the profile's nominal values, shape (size,)."""
         n_tildes = np.array([p.n_tilde for p in profile.planes])
         return self.layout.pack(np.zeros(6), profile.sensor_origin, profile.sensor_phi, n_tildes)
 
-    def state(self, x, actuators, planes):
+    def state(self, x: NDArray[np.float64], actuators: NDArray[np.float64], planes: NDArray[np.intp]) -> BeamState:
         """Beam origins, directions and predicted distances (eq. 6.12-6.16).
 
         Parameters
@@ -222,11 +307,12 @@ class SystemModel:
             distances = numer / denom
         return BeamState(frames, origins, beams, n_tildes, distances)
 
-    def distances(self, x, actuators, planes):
-        """Predicted distances, shape (n_samples,), m (eq. 6.14)."""
+    def distances(self, x: NDArray[np.float64], actuators: NDArray[np.float64],
+                  planes: NDArray[np.intp]) -> NDArray[np.float64]:
+        """Predicted distances, shape (n_samples,), m (eq. 6.14); arguments as for `state`."""
         return self.state(x, actuators, planes).distances
 
-    def jacobian(self, x, state, planes):
+    def jacobian(self, x: NDArray[np.float64], state: BeamState, planes: NDArray[np.intp]) -> NDArray[np.float64]:
         """Analytic Jacobian of the predicted distances (seed 6.2.2).
 
         With ``p = o + d z`` the measured point and ``s = n~ . z``:

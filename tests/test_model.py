@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from planecal_core.model import ParameterLayout, SystemModel, actuators_from_counts
+from planecal_core.model import ParameterKind, ParameterLayout, SystemModel, actuators_from_counts
 from planecal_core.sensor import beam_from_phi
 from synthetic import make_samples, make_truth
 
@@ -60,7 +60,7 @@ def test_predicted_distance_is_the_ray_plane_intersection(mc70, rng):
 def test_layout_names_and_packing():
     lay = ParameterLayout((2, 3, 4, 5), 2)
     assert lay.size == 4 + 5 + 6
-    assert lay.names[:5] == ["joint2", "joint3", "joint4", "joint5", "sensor.o_x"]
+    assert lay.names[:5] == ("joint2", "joint3", "joint4", "joint5", "sensor.o_x")
     assert lay.names[-1] == "plane2.n_z"
     x = lay.pack(np.arange(6.0), [7, 8, 9], [10, 11], [[12, 13, 14], [15, 16, 17]])
     np.testing.assert_array_equal(lay.offsets(x), [0, 1, 2, 3, 4, 0])
@@ -78,3 +78,23 @@ def test_batch_beams_equal_a_loop_of_single_poses(mc70, rng):
         o1, z1 = beam_in_base(mc70.dh, q, mc70.sensor_origin, beam)
         np.testing.assert_allclose(o1, o, atol=1e-15)
         np.testing.assert_allclose(z1, z, atol=1e-15)
+
+
+def test_layout_describes_every_parameter():
+    lay = ParameterLayout((2, 3, 4, 5), 2)
+    params = lay.parameters
+    assert [p.index for p in params] == list(range(lay.size))
+    assert tuple(p.name for p in params) == lay.names
+    J, O, A, P = (ParameterKind.JOINT_OFFSET, ParameterKind.SENSOR_ORIGIN, ParameterKind.SENSOR_ANGLE,
+                  ParameterKind.PLANE)
+    assert [p.kind for p in params] == [J] * 4 + [O] * 3 + [A] * 2 + [P] * 6
+    assert [p.joint for p in params] == [2, 3, 4, 5] + [None] * 11
+    assert [p.plane for p in params] == [None] * 9 + [0, 0, 0, 1, 1, 1]
+    assert {(p.kind, p.unit, p.display_scale) for p in params} == {
+        (J, "mrad", 1e3), (O, "mm", 1e3), (A, "mrad", 1e3), (P, "1/m", 1.0)}
+    x = lay.pack(np.arange(6.0), [7, 8, 9], [10, 11], [[12, 13, 14], [15, 16, 17]])
+    np.testing.assert_array_equal(x[lay.mask(J)], [1, 2, 3, 4])
+    np.testing.assert_array_equal(x[lay.mask(O)], x[lay.origin])
+    np.testing.assert_array_equal(x[lay.mask(A)], x[lay.phi])
+    for p in lay.of_kind(P):
+        assert x[p.index] == lay.n_tildes(x)[p.plane][p.index - lay.plane(p.plane).start]
