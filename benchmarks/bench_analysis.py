@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from planecal_core import calibrate, load_profile  # noqa: E402
 from planecal_core.analysis import subset_analysis  # noqa: E402
+from planecal_core.calibration import solver_options  # noqa: E402
 from synthetic import make_samples, make_truth  # noqa: E402
 
 SIZES = (30, 50, 100, 150)
@@ -33,6 +35,7 @@ def main():
     truth = make_truth(profile, rng)
     pool = make_samples(profile, truth, rng, 750)
     result = calibrate(profile, pool)
+    no_outliers = replace(solver_options(profile), eliminate_outliers=False)
 
     t0 = time.perf_counter()
     analysis = subset_analysis(profile, pool, SIZES, REPEATS, np.random.default_rng(1), result=result)
@@ -45,7 +48,7 @@ def main():
     means = []
     for size in SIZES:
         corrections = [calibrate(profile, pool.subset(used[draw.choice(len(used), size, replace=False)]),
-                                 eliminate_outliers=False).corrections for _ in range(REPEATS)]
+                                 options=no_outliers).corrections for _ in range(REPEATS)]
         means.append(np.mean(corrections, axis=0))
     base = time.perf_counter() - t0
 

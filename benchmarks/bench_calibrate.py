@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from planecal_core import calibrate, load_profile  # noqa: E402
+from planecal_core.calibration import solver_options  # noqa: E402
 from planecal_core.model import SystemModel, actuators_from_counts  # noqa: E402
 from synthetic import make_samples, make_truth  # noqa: E402
 
@@ -38,8 +40,9 @@ def main():
     rng = np.random.default_rng(150)
     truth = make_truth(profile, rng)
     samples = make_samples(profile, truth, rng, 150)
+    no_outliers = replace(solver_options(profile), eliminate_outliers=False)
 
-    ours_s, result = best_of(lambda: calibrate(profile, samples, eliminate_outliers=False), 50)
+    ours_s, result = best_of(lambda: calibrate(profile, samples, options=no_outliers), 50)
     ours_cost = 0.5 * float(np.sum(result.residuals**2))
 
     model = SystemModel.from_profile(profile)

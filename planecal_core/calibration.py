@@ -7,73 +7,95 @@ to enter into the controller.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
 from functools import cached_property
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
+from .model import ParameterLayout
 from .plane import point_normal_from_n_tilde
-from .solver import correlation_from_covariance, fit_samples
+from .solver import Fit, SolverOptions, fit_samples
+
+if TYPE_CHECKING:
+    from .profile import Profile
+    from .samples import SampleSet
 
 
-@dataclass
-class CalibrationResult:
-    """Parameters, statistics and the controller's new zero references.
+def solver_options(profile: Profile) -> SolverOptions:
+    """The solver options of a profile's ``[calibration]`` section."""
+    settings = profile.section("calibration")
+    return SolverOptions(
+        max_iterations=settings["max_iterations"],
+        improvement_limit=settings["improvement_limit"],
+        outlier_sigma=settings["outlier_sigma"],
+        eliminate_outliers=settings["eliminate_outliers"],
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationResult(Fit):
+    """The fit of a profile's samples, and the controller's new zero references.
+
+    The parameter vector holds joint offsets in rad, the sensor origin in m,
+    its angles in rad and the plane vectors in 1/m (see `Fit` for the fit's
+    own attributes: `initial`, `parameters`, `std`, `covariance`, ...).
 
     Attributes
     ----------
-    names : list of str
-        Parameter names (`ParameterLayout.names`).
-    initial, parameters, corrections, std : ndarray, shape (n_params,)
-        Joint offsets in rad, sensor origin in m, angles in rad, plane
-        vectors in 1/m.
-    covariance, correlation : ndarray, shape (n_params, n_params)
-    singular_values : ndarray, shape (n_free,)
-        Of the column-scaled Jacobian.
-    encoder_zero : ndarray, shape (6,)
-        New zero-reference counts (float); the profile's for other joints.
-    encoder_zero_std : ndarray, shape (6,)
-        1-sigma, counts; 0 for joints not calibrated.
-    residuals, initial_residuals : ndarray, shape (n_samples,)
-        Measured minus predicted distance, m, for every loaded sample.
-    used : ndarray, shape (n_samples,), bool
-    outlier_rows : list of int
-        1-based data rows eliminated as outliers.
+    profile : Profile
+        The profile calibrated (its nominal values are `initial`).
+    samples : SampleSet
+        Every loaded sample; `residuals` and `used` have one entry per sample.
+    layout : ParameterLayout
+        The parameters (`layout.parameters` describes each).
+    options : SolverOptions
+        The options of the fit.
     """
 
-    names: list
-    initial: np.ndarray
-    parameters: np.ndarray
-    std: np.ndarray
-    covariance: np.ndarray
-    singular_values: np.ndarray
-    condition_number: float
-    encoder_zero: np.ndarray
-    encoder_zero_std: np.ndarray
-    residuals: np.ndarray
-    initial_residuals: np.ndarray
-    used: np.ndarray
-    outlier_rows: list
-    bad_reads: int
-    warnings: list
-    iterations: int
-    converged: bool
-    success: bool
-    reason: str
-    history: list
-    unidentifiable: list
-    profile: object = None
-    layout: object = None
-    samples: object = None
-    joints: tuple = ()
+    profile: Profile
+    samples: SampleSet
+    layout: ParameterLayout
+    options: SolverOptions
 
     @property
-    def correlation(self):
-        free = np.array([name not in {u.name for u in self.unidentifiable} for name in self.names])
-        return correlation_from_covariance(self.covariance, free)
+    def names(self) -> tuple[str, ...]:
+        """Parameter names (`ParameterLayout.names`), shape (n_params,)."""
+        return self.layout.names
+
+    @property
+    def joints(self) -> tuple[int, ...]:
+        """1-based joints calibrated."""
+        return self.layout.joints
+
+    @property
+    def encoder_zero(self) -> NDArray[np.float64]:
+        """New zero-reference counts (float), shape (6,); the profile's for other joints."""
+        return self.profile.zero - self.profile.gain * self.layout.offsets(self.parameters)
+
+    @property
+    def encoder_zero_std(self) -> NDArray[np.float64]:
+        """1-sigma of `encoder_zero`, counts, shape (6,); 0 for joints not calibrated."""
+        return np.abs(self.profile.gain) * self.layout.offsets(self.std)
+
+    @property
+    def outlier_rows(self) -> tuple[int, ...]:
+        """1-based data rows eliminated as outliers."""
+        return tuple(int(row) for row in self.samples.rows[~self.used])
+
+    @property
+    def bad_reads(self) -> int:
+        return self.samples.bad_reads
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """The sample file's, and one per unidentifiable parameter."""
+        return tuple(self.samples.warnings) + tuple(u.message() for u in self.unidentifiable)
 
     @cached_property
-    def calibrated_profile(self):
+    def calibrated_profile(self) -> Profile:
         """The profile with the calibrated zero references, sensor and planes."""
         lay = self.layout
         x = self.parameters
@@ -82,29 +104,30 @@ class CalibrationResult:
         return calibrated
 
     @property
-    def corrections(self):
+    def corrections(self) -> NDArray[np.float64]:
+        """``parameters - initial``, shape (n_params,)."""
         return self.parameters - self.initial
 
     @property
-    def samples_used(self):
+    def samples_used(self) -> int:
         return int(self.used.sum())
 
     @property
-    def encoder_zero_counts(self):
+    def encoder_zero_counts(self) -> NDArray[np.int64]:
         """New zero references rounded to whole counts, shape (6,), int."""
         return np.rint(self.encoder_zero).astype(np.int64)
 
     @property
-    def encoder_zero_hex(self):
+    def encoder_zero_hex(self) -> list[str]:
         """New zero references as the controller's hex strings (seed Table 4)."""
         return [format(int(c) & 0xFFFFFFFF, "X") for c in self.encoder_zero_counts]
 
-    def residual_stats(self, initial=False):
+    def residual_stats(self, initial: bool = False) -> tuple[float, float]:
         """(rms, max abs) in mm of the samples in use."""
         r = (self.initial_residuals if initial else self.residuals)[self.used]
         return float(np.sqrt(np.mean(r**2)) * 1e3), float(np.max(np.abs(r)) * 1e3)
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         """The result as the JSON object of ``planecal calibrate --json``."""
         rms, mx = self.residual_stats()
         rms0, mx0 = self.residual_stats(initial=True)
@@ -117,7 +140,6 @@ class CalibrationResult:
                 "point": self.calibrated_profile.planes[k].point.tolist(),
                 "closest_point": point.tolist(),
             })
-        frozen = {u.name for u in self.unidentifiable}
         return {
             "success": self.success,
             "converged": self.converged,
@@ -142,13 +164,13 @@ class CalibrationResult:
             },
             "parameters": [
                 {
-                    "name": name,
-                    "initial": float(self.initial[i]),
-                    "value": float(self.parameters[i]),
-                    "correction": float(self.corrections[i]),
-                    "std": None if name in frozen else float(self.std[i]),
+                    "name": p.name,
+                    "initial": float(self.initial[p.index]),
+                    "value": float(self.parameters[p.index]),
+                    "correction": float(self.corrections[p.index]),
+                    "std": float(self.std[p.index]) if self.free[p.index] else None,
                 }
-                for i, name in enumerate(self.names)
+                for p in self.layout.parameters
             ],
             "condition_number": self.condition_number,
             "singular_values": self.singular_values.tolist(),
@@ -158,7 +180,9 @@ class CalibrationResult:
         }
 
 
-def calibrate(profile, samples, joints=None, **options):
+def calibrate(
+    profile: Profile, samples: SampleSet, joints: Sequence[int] | None = None, *, options: SolverOptions | None = None
+) -> CalibrationResult:
     """Calibrate the joint zero offsets, the planes and the sensor mount.
 
     Parameters
@@ -167,46 +191,21 @@ def calibrate(profile, samples, joints=None, **options):
     samples : SampleSet
     joints : sequence of int, optional
         1-based joints to calibrate (default: the profile's).
-    **options
-        ``max_iterations``, ``improvement_limit``, ``outlier_sigma``,
-        ``eliminate_outliers``; defaults from the profile's ``[calibration]``.
+    options : SolverOptions, optional
+        Default: the profile's (`solver_options`).
 
     Returns
     -------
     CalibrationResult
+
+    Raises
+    ------
+    InputError
+        When a sample names a plane the profile lacks.
+    FitError
+        When the samples cannot be fitted (see `solver.identify`).
     """
-    defaults = profile.section("calibration")
-    settings = {k: defaults[k] for k in ("max_iterations", "improvement_limit", "outlier_sigma", "eliminate_outliers")}
-    settings.update({k: v for k, v in options.items() if v is not None})
-    model, fit = fit_samples(profile, samples, joints, **settings)
-    lay = model.layout
-    deltas = lay.offsets(fit.x)
-    delta_std = lay.offsets(fit.std)
-    zero = profile.zero - profile.gain * deltas
-    return CalibrationResult(
-        names=lay.names,
-        initial=fit.x0,
-        parameters=fit.x,
-        std=fit.std,
-        covariance=fit.covariance,
-        singular_values=fit.singular_values,
-        condition_number=fit.condition_number,
-        encoder_zero=zero,
-        encoder_zero_std=np.abs(profile.gain) * delta_std,
-        residuals=fit.residuals,
-        initial_residuals=fit.initial_residuals,
-        used=fit.used,
-        outlier_rows=[int(row) for row in samples.rows[~fit.used]],
-        bad_reads=samples.bad_reads,
-        warnings=list(samples.warnings) + [u.message() for u in fit.unidentifiable],
-        iterations=fit.iterations,
-        converged=fit.converged,
-        success=fit.success,
-        reason=fit.reason,
-        history=fit.history,
-        unidentifiable=fit.unidentifiable,
-        profile=profile,
-        layout=lay,
-        samples=samples,
-        joints=lay.joints,
-    )
+    options = solver_options(profile) if options is None else options
+    model, fit = fit_samples(profile, samples, joints, options)
+    return CalibrationResult(**{f.name: getattr(fit, f.name) for f in fields(Fit)}, profile=profile, samples=samples,
+                             layout=model.layout, options=options)

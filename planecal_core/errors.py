@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 
 class PlanecalError(Exception):
     """Base of every error that the CLI and the TUI show as one line."""
@@ -21,3 +23,15 @@ class ModelError(PlanecalError):
 
 class DeviceError(PlanecalError):
     """A device that stopped answering, faulted or cannot be reached."""
+
+
+class FitError(PlanecalError):
+    """A fit that cannot be made from these data.
+
+    Too few samples for the parameters, a beam of the initial model pointing
+    away from its plane, outlier elimination leaving too few samples. The
+    input was read correctly: more or other samples, or another profile, are
+    the remedy.
+    """
+
+    exit_code: ClassVar[int] = 1

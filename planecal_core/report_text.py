@@ -2,48 +2,56 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .model import ParameterKind
+
+if TYPE_CHECKING:
+    from .calibration import CalibrationResult
+
+#: (name, unit, initial, updated, correction, std) in display units.
+ParameterRow = tuple[str, str, float, float, float, float | None]
+#: (joint, old counts, new counts, new rounded, hex, std counts).
+ZeroRow = tuple[int, float, float, int, str, float | None]
 
 
-def _unit(name):
-    if name.startswith("joint") or "phi" in name:
-        return "mrad", 1e3
-    if ".o_" in name:
-        return "mm", 1e3
-    return "1/m", 1.0
-
-
-def parameter_rows(result):
-    """Rows (name, unit, initial, updated, correction, std) in display units.
+def parameter_rows(result: CalibrationResult) -> list[ParameterRow]:
+    """Rows (name, unit, initial, updated, correction, std) in each parameter's display unit.
 
     ``std`` is None for a parameter the data cannot determine.
     """
-    frozen = {u.name for u in result.unidentifiable}
     rows = []
-    for i, name in enumerate(result.names):
-        unit, k = _unit(name)
-        std = None if name in frozen else result.std[i] * k
-        rows.append((name, unit, result.initial[i] * k, result.parameters[i] * k, result.corrections[i] * k, std))
+    for p in result.layout.parameters:
+        k = p.display_scale
+        std = result.std[p.index] * k if result.free[p.index] else None
+        rows.append((p.name, p.unit, result.initial[p.index] * k, result.parameters[p.index] * k,
+                     result.corrections[p.index] * k, std))
     return rows
 
 
-def zero_rows(result):
-    """Rows (joint, old counts, new counts, new rounded, hex, std counts)."""
+def zero_rows(result: CalibrationResult) -> list[ZeroRow]:
+    """Rows (joint, old counts, new counts, new rounded, hex, std counts) of the six joints.
+
+    ``std`` is None for a joint not calibrated or not identifiable.
+    """
+    calibrated = {p.joint for p in result.layout.of_kind(ParameterKind.JOINT_OFFSET) if result.free[p.index]}
     rows = []
     for j in range(6):
-        calibrated = (j + 1) in result.joints and f"joint{j + 1}" not in {u.name for u in result.unidentifiable}
         rows.append((
             j + 1,
             float(result.profile.zero[j]),
             float(result.encoder_zero[j]),
             int(result.encoder_zero_counts[j]),
             result.encoder_zero_hex[j],
-            float(result.encoder_zero_std[j]) if calibrated else None,
+            float(result.encoder_zero_std[j]) if (j + 1) in calibrated else None,
         ))
     return rows
 
 
-def calibration_tables(result):
+def calibration_tables(result: CalibrationResult) -> str:
     """The human-readable report of ``planecal calibrate``."""
     rms0, max0 = result.residual_stats(initial=True)
     rms, mx = result.residual_stats()
@@ -72,7 +80,18 @@ def calibration_tables(result):
     return "\n".join(lines)
 
 
-def histogram_counts(values, bins=20):
-    """Histogram of finite values: (counts, edges)."""
+def histogram_counts(values: ArrayLike, bins: int = 20) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Histogram of the finite values.
+
+    Parameters
+    ----------
+    values : array-like, shape (n,)
+    bins : int
+
+    Returns
+    -------
+    counts : ndarray, shape (bins,)
+    edges : ndarray, shape (bins + 1,)
+    """
     values = np.asarray(values, dtype=float)
     return np.histogram(values[np.isfinite(values)], bins=bins)

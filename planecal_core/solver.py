@@ -10,12 +10,21 @@ model's millimetres of systematic error would otherwise flag good samples.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from .errors import InputError
-from .model import SystemModel, actuators_from_counts
+from .errors import FitError, InputError
+from .model import Parameter, ParameterKind, SystemModel, actuators_from_counts
+
+if TYPE_CHECKING:
+    from .model import BeamState
+    from .profile import Profile
+    from .samples import SampleSet
 
 #: A scaled singular value below this share of the largest is a direction the
 #: data do not determine.
@@ -32,7 +41,28 @@ COST_RTOL = 1e-13
 STALL_RTOL = 1e-6
 
 
-@dataclass
+@dataclass(frozen=True)
+class SolverOptions:
+    """How the solver fits and when it stops (the profile's ``[calibration]``).
+
+    Attributes
+    ----------
+    max_iterations : int
+        Iterations before the fit is reported as not converged.
+    improvement_limit : float
+        Stop when the mean absolute correction of an iteration falls below it.
+    outlier_sigma : float
+        Eliminate samples outside mean +- k std of the errors of a converged fit.
+    eliminate_outliers : bool
+    """
+
+    max_iterations: int = 50
+    improvement_limit: float = 1e-10
+    outlier_sigma: float = 4.0
+    eliminate_outliers: bool = True
+
+
+@dataclass(frozen=True)
 class IterationRecord:
     """One iteration of the solver.
 
@@ -62,7 +92,7 @@ class IterationRecord:
     damping: float = 0.0
     outliers_removed: int = 0
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         return {
             "iteration": self.iteration,
             "max_abs_error_mm": self.max_abs_error * 1e3,
@@ -74,171 +104,304 @@ class IterationRecord:
         }
 
 
-@dataclass
+@dataclass(frozen=True)
 class Unidentifiable:
-    """A parameter the data cannot determine, and what it trades off against."""
+    """A parameter the data cannot determine, and what it trades off against.
 
-    name: str
-    partners: list
+    Attributes
+    ----------
+    parameter : Parameter
+    partners : tuple of Parameter
+        The parameters of its null direction, largest share first.
+    """
 
-    def message(self):
-        with_ = f" (it trades off exactly against {', '.join(self.partners)})" if self.partners else ""
+    parameter: Parameter
+    partners: tuple[Parameter, ...]
+
+    @property
+    def name(self) -> str:
+        return self.parameter.name
+
+    def message(self) -> str:
+        """One sentence for the user."""
+        names = ", ".join(p.name for p in self.partners)
+        with_ = f" (it trades off exactly against {names})" if self.partners else ""
         return f"{self.name} is not identifiable from these data{with_}; it is left at its initial value"
 
 
-@dataclass
+def _take(a: NDArray[Any], mask: NDArray[np.bool_], axis: int = 0) -> NDArray[Any]:
+    """`a` where `mask` holds, along `axis`; `a` itself when it holds everywhere (no copy)."""
+    if mask.all():
+        return a
+    return a[mask] if axis == 0 else a[:, mask]
+
+
+def _scaled_svd(J: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Column norms (1 for a zero column) and the SVD ``S, Vt`` of the column-scaled `J` (m, n)."""
+    scale = np.linalg.norm(J, axis=0)
+    scale[scale == 0] = 1.0
+    _, S, Vt = np.linalg.svd(J / scale, full_matrices=False)
+    return scale, S, Vt
+
+
+def _clearly_full_rank(eigenvalues: NDArray[np.float64]) -> bool:
+    """No eigenvalue of a scaled normal matrix (descending, (n,)) near the null threshold."""
+    return bool(eigenvalues[-1] > (CLEARLY_FULL_RANK**2) * eigenvalues[0])
+
+
+@dataclass(frozen=True, eq=False)
+class Linearization:
+    """The least-squares problem linearized at one point, on the free parameters.
+
+    The decomposition of the column-scaled Jacobian ``J_s = J / scale``
+    (every column of unit length, so that radians, metres and 1/m weigh
+    alike) gives the Gauss-Newton and Levenberg-Marquardt steps, and at the
+    solution the covariance ``s^2 (J^T J)^-1``, the standard deviations, the
+    correlations, the singular values, the condition number and the
+    inflations. Directions whose scaled singular value is below `NULL_RCOND`
+    of the largest count as null in the inverse.
+
+    Attributes
+    ----------
+    free : ndarray, shape (n_params,), bool
+        The parameters linearized; the others are frozen (no spread, no correlation).
+    variance : float
+        Variance ``s^2`` of one reading, m^2.
+    scale : ndarray, shape (n_free,)
+        Column norms of the Jacobian of the free parameters.
+    eigenvalues : ndarray, shape (n_free,)
+        Of ``J_s^T J_s`` (the squared singular values of ``J_s``), descending.
+    vectors : ndarray, shape (n_free, n_free)
+        Their eigenvectors, as columns.
+    projection : ndarray, shape (n_free,)
+        ``V^T J_s^T r`` of the residuals ``r`` (zero without residuals).
+    """
+
+    free: NDArray[np.bool_]
+    variance: float
+    scale: NDArray[np.float64]
+    eigenvalues: NDArray[np.float64]
+    vectors: NDArray[np.float64]
+    projection: NDArray[np.float64]
+
+    @classmethod
+    def at(cls, J: NDArray[np.float64], residuals: NDArray[np.float64] | None = None,
+           free: NDArray[np.bool_] | None = None, variance: float | None = None) -> Linearization:
+        """Linearization of a Jacobian and its residuals.
+
+        Parameters
+        ----------
+        J : ndarray, shape (n_samples, n_params)
+        residuals : ndarray, shape (n_samples,), optional
+            Measured minus predicted distances, m. Without them there is no
+            step, and `variance` is required.
+        free : ndarray, shape (n_params,), bool, optional
+            The columns to linearize (default: all).
+        variance : float, optional
+            Variance of one reading, m^2 (default: from the residuals,
+            ``RSS / (n_samples - n_free)``).
+
+        Returns
+        -------
+        Linearization
+        """
+        free = np.ones(J.shape[1], dtype=bool) if free is None else free
+        Jf = _take(J, free, axis=1)
+        # The eigen-decomposition of the scaled normal matrix is several times
+        # cheaper than an SVD of the tall Jacobian, and exact enough while the
+        # problem is clearly full rank.
+        normal = Jf.T @ Jf
+        scale = np.sqrt(np.diag(normal))
+        scale[scale == 0] = 1.0
+        w, V = np.linalg.eigh(normal / np.outer(scale, scale))
+        w, V = np.maximum(w[::-1], 0.0), V[:, ::-1]
+        if not _clearly_full_rank(w):
+            # Near a null direction the normal matrix has lost half the digits; the SVD keeps them.
+            scale, S, Vt = _scaled_svd(Jf)
+            w, V = S**2, Vt.T
+        if residuals is None:
+            if variance is None:
+                raise ValueError("a linearization without residuals needs the variance of one reading")
+            return cls(free, float(variance), scale, w, V, np.zeros(len(w)))
+        if variance is None:
+            variance = float(residuals @ residuals) / max(len(residuals) - len(w), 1)
+        return cls(free, float(variance), scale, w, V, V.T @ ((residuals @ Jf) / scale))
+
+    def full_rank(self) -> bool:
+        """True when no direction comes near the null threshold (no SVD needed)."""
+        return _clearly_full_rank(self.eigenvalues)
+
+    @property
+    def singular_values(self) -> NDArray[np.float64]:
+        """Of the column-scaled Jacobian, descending, shape (n_free,)."""
+        return np.sqrt(self.eigenvalues)
+
+    @property
+    def condition_number(self) -> float:
+        """Largest over smallest scaled singular value (inf when one is 0)."""
+        s = self.singular_values
+        return float(s[0] / s[-1]) if len(s) and s[-1] > 0 else float("inf")
+
+    def _inverse(self, damping: float) -> NDArray[np.float64]:
+        keep = self.eigenvalues > (NULL_RCOND * self.eigenvalues[0] ** 0.5) ** 2
+        return np.where(keep, 1.0 / np.where(keep, self.eigenvalues + damping, 1.0), 0.0)
+
+    @cached_property
+    def _gauss_newton(self) -> NDArray[np.float64]:
+        return (self.vectors @ (self._inverse(0.0) * self.projection)) / self.scale
+
+    def step(self, damping: float = 0.0) -> NDArray[np.float64]:
+        """Parameter step (unscaled) for a Levenberg-Marquardt damping, shape (n_free,)."""
+        if damping == 0.0:
+            return self._gauss_newton
+        return (self.vectors @ (self._inverse(damping) * self.projection)) / self.scale
+
+    def predicted_decrease(self) -> float:
+        """Cost decrease a full Gauss-Newton step promises (linear model)."""
+        return float((self.step() * self.scale) @ (self.vectors @ self.projection))
+
+    @cached_property
+    def scaled_inverse(self) -> NDArray[np.float64]:
+        """``(J_s^T J_s)^-1`` of the free parameters, shape (n_free, n_free)."""
+        return (self.vectors * self._inverse(0.0)) @ self.vectors.T
+
+    def _embed(self, free_values: NDArray[np.float64]) -> NDArray[np.float64]:
+        """A vector or matrix of the free parameters, zero-filled to all of them."""
+        if self.free.all():
+            return free_values
+        n = len(self.free)
+        if free_values.ndim == 1:
+            out = np.zeros(n)
+            out[self.free] = free_values
+        else:
+            out = np.zeros((n, n))
+            out[np.ix_(self.free, self.free)] = free_values
+        return out
+
+    @cached_property
+    def covariance(self) -> NDArray[np.float64]:
+        """``s^2 (J^T J)^-1``, shape (n_params, n_params); 0 rows and columns for frozen parameters."""
+        return self._embed(self.scaled_inverse / np.outer(self.scale, self.scale) * self.variance)
+
+    @cached_property
+    def std(self) -> NDArray[np.float64]:
+        """1-sigma of every parameter, shape (n_params,); 0 for frozen parameters."""
+        return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
+
+    @cached_property
+    def inflation(self) -> NDArray[np.float64]:
+        """``sqrt(((J_s^T J_s)^-1)_ii)``, shape (n_params,); 0 for frozen parameters.
+
+        How many times larger a parameter's standard deviation is than if it
+        were the only unknown.
+        """
+        return self._embed(np.sqrt(np.clip(np.diag(self.scaled_inverse), 0.0, None)))
+
+    @cached_property
+    def correlation(self) -> NDArray[np.float64]:
+        """Correlation matrix, shape (n_params, n_params); 0 rows and columns for frozen parameters."""
+        outer = np.outer(self.std, self.std)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            correlation = np.where(outer > 0, self.covariance / outer, 0.0)
+        np.fill_diagonal(correlation, np.where(self.free, 1.0, 0.0))
+        return correlation
+
+
+@dataclass(frozen=True, eq=False)
 class Fit:
     """The identification proper, in parameter-vector form.
 
     Attributes
     ----------
-    x : ndarray, shape (n_params,)
-    x0 : ndarray, shape (n_params,)
-    std : ndarray, shape (n_params,)
-        1-sigma from ``s^2 (J^T J)^-1``; 0 for frozen parameters.
-    covariance : ndarray, shape (n_params, n_params)
-    singular_values : ndarray, shape (n_free,)
-        Of the column-scaled Jacobian at the solution.
-    free : ndarray, shape (n_params,), bool
-        False for parameters frozen as unidentifiable.
+    initial, parameters : ndarray, shape (n_params,)
+        Before and after the fit (rad, m, 1/m).
     used : ndarray, shape (n_samples,), bool
         Samples in use at the end (not outliers).
     residuals : ndarray, shape (n_samples,)
         Measured minus predicted, m, every sample, final parameters.
     initial_residuals : ndarray, shape (n_samples,)
+    iterations : int
+    converged, success : bool
+    reason : str
+        Why the fit stopped.
+    history : tuple of IterationRecord
+    unidentifiable : tuple of Unidentifiable
+        The frozen parameters (`free` is False there).
+    linearization : Linearization
+        At `parameters`, of the samples in use and the free parameters: the
+        statistics below come from it.
     """
 
-    x: np.ndarray
-    x0: np.ndarray
-    std: np.ndarray
-    covariance: np.ndarray
-    singular_values: np.ndarray
-    free: np.ndarray
-    used: np.ndarray
-    residuals: np.ndarray
-    initial_residuals: np.ndarray
+    initial: NDArray[np.float64]
+    parameters: NDArray[np.float64]
+    used: NDArray[np.bool_]
+    residuals: NDArray[np.float64]
+    initial_residuals: NDArray[np.float64]
     iterations: int
     converged: bool
     success: bool
     reason: str
-    history: list = field(default_factory=list)
-    unidentifiable: list = field(default_factory=list)
+    history: tuple[IterationRecord, ...]
+    unidentifiable: tuple[Unidentifiable, ...]
+    linearization: Linearization
 
     @property
-    def correlation(self):
-        """Correlation matrix, shape (n_params, n_params); 0 rows for frozen parameters."""
-        return correlation_from_covariance(self.covariance, self.free)
+    def free(self) -> NDArray[np.bool_]:
+        """False for the parameters frozen as unidentifiable, shape (n_params,)."""
+        return self.linearization.free
 
     @property
-    def condition_number(self):
-        s = self.singular_values
-        return float(s[0] / s[-1]) if len(s) and s[-1] > 0 else float("inf")
-
-
-def correlation_from_covariance(covariance, free):
-    """Correlation matrix of a covariance whose frozen rows and columns are 0.
-
-    Parameters
-    ----------
-    covariance : ndarray, shape (n_params, n_params)
-    free : ndarray, shape (n_params,), bool
-
-    Returns
-    -------
-    ndarray, shape (n_params, n_params)
-    """
-    std = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
-    outer = np.outer(std, std)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        correlation = np.where(outer > 0, covariance / outer, 0.0)
-    np.fill_diagonal(correlation, np.where(free, 1.0, 0.0))
-    return correlation
-
-
-def _scaled_svd(J):
-    scale = np.linalg.norm(J, axis=0)
-    scale[scale == 0] = 1.0
-    U, S, Vt = np.linalg.svd(J / scale, full_matrices=False)
-    return scale, U, S, Vt
-
-
-@dataclass
-class _Linearization:
-    """The column-scaled Jacobian of the free parameters at one point.
-
-    The SVD found the null directions and froze them, so what is left is
-    well enough conditioned for the eigen-decomposition of the scaled normal
-    matrix, which is several times cheaper than an SVD of the tall Jacobian.
-    """
-
-    scale: np.ndarray        # (n_free,)
-    eigenvalues: np.ndarray  # (n_free,), the squared singular values, descending
-    vectors: np.ndarray      # (n_free, n_free), columns
-    projection: np.ndarray   # (n_free,), V^T Js^T r
-    _gauss_newton: np.ndarray | None = None
-
-    @classmethod
-    def at(cls, J, r):
-        normal = J.T @ J
-        scale = np.sqrt(np.diag(normal))
-        scale[scale == 0] = 1.0
-        w, V = np.linalg.eigh(normal / np.outer(scale, scale))
-        w, V = np.maximum(w[::-1], 0.0), V[:, ::-1]
-        return cls(scale, w, V, V.T @ ((r @ J) / scale))
-
-    def full_rank(self):
-        """True when no direction comes near the null threshold (no SVD needed)."""
-        return self.eigenvalues[-1] > (CLEARLY_FULL_RANK**2) * self.eigenvalues[0]
+    def std(self) -> NDArray[np.float64]:
+        """1-sigma of every parameter, shape (n_params,); 0 for frozen ones."""
+        return self.linearization.std
 
     @property
-    def singular_values(self):
-        return np.sqrt(self.eigenvalues)
+    def covariance(self) -> NDArray[np.float64]:
+        """``s^2 (J^T J)^-1``, shape (n_params, n_params)."""
+        return self.linearization.covariance
 
-    def _inverse(self, damping):
-        keep = self.eigenvalues > (NULL_RCOND * self.eigenvalues[0] ** 0.5) ** 2
-        return np.where(keep, 1.0 / np.where(keep, self.eigenvalues + damping, 1.0), 0.0)
+    @property
+    def correlation(self) -> NDArray[np.float64]:
+        """Shape (n_params, n_params); 0 rows and columns for frozen parameters."""
+        return self.linearization.correlation
 
-    def step(self, damping=0.0):
-        """Parameter step (unscaled) for a Levenberg-Marquardt damping, shape (n_free,)."""
-        if damping == 0.0:
-            if self._gauss_newton is None:
-                self._gauss_newton = (self.vectors @ (self._inverse(0.0) * self.projection)) / self.scale
-            return self._gauss_newton
-        return (self.vectors @ (self._inverse(damping) * self.projection)) / self.scale
+    @property
+    def singular_values(self) -> NDArray[np.float64]:
+        """Of the column-scaled Jacobian, shape (n_free,)."""
+        return self.linearization.singular_values
 
-    def predicted_decrease(self):
-        """Cost decrease a full Gauss-Newton step promises (linear model)."""
-        return float((self.step() * self.scale) @ (self.vectors @ self.projection))
-
-    def covariance(self, s2):
-        """``s^2 (J^T J)^-1`` of the free parameters."""
-        return (self.vectors * self._inverse(0.0)) @ self.vectors.T / np.outer(self.scale, self.scale) * s2
+    @property
+    def condition_number(self) -> float:
+        return self.linearization.condition_number
 
 
-def find_unidentifiable(J, names, prefer=()):
+def find_unidentifiable(
+    J: NDArray[np.float64], parameters: Sequence[Parameter],
+    prefer: Collection[ParameterKind] = (ParameterKind.JOINT_OFFSET,),
+) -> tuple[NDArray[np.bool_], tuple[Unidentifiable, ...]]:
     """Freeze parameters until the column-scaled Jacobian has full rank.
 
-    Each null direction freezes one parameter: the one of `prefer` (the joint
-    offsets, which are what the user asked for) with the largest component,
-    else the largest component overall.
+    Each null direction freezes one parameter: the one of the `prefer` kinds
+    (the joint offsets, which are what the user asked for) with the largest
+    component, else the largest component overall.
 
     Parameters
     ----------
     J : ndarray, shape (n_samples, n_params)
-    names : list of str
-    prefer : collection of int
-        Indices to freeze first.
+    parameters : sequence of Parameter, length n_params
+    prefer : collection of ParameterKind
+        Kinds to freeze first.
 
     Returns
     -------
     free : ndarray, shape (n_params,), bool
-    found : list of Unidentifiable
+    found : tuple of Unidentifiable
     """
     free = np.ones(J.shape[1], dtype=bool)
     found = []
     while free.any():
         idx = np.flatnonzero(free)
-        _, _, S, Vt = _scaled_svd(J[:, idx])
+        _, S, Vt = _scaled_svd(J[:, idx])
         if S[-1] > NULL_RCOND * S[0] and np.linalg.norm(J[:, idx], axis=0).min() > 0:
             break
         zero_cols = np.flatnonzero(np.linalg.norm(J[:, idx], axis=0) == 0)
@@ -246,37 +409,28 @@ def find_unidentifiable(J, names, prefer=()):
             worst, v = idx[zero_cols[0]], None
         else:
             v = np.abs(Vt[-1])
-            preferred = [i for i in range(len(idx)) if idx[i] in prefer and v[i] > PARTNER_SHARE]
+            preferred = [i for i in range(len(idx)) if parameters[idx[i]].kind in prefer and v[i] > PARTNER_SHARE]
             pick = max(preferred, key=lambda i: v[i]) if preferred else int(np.argmax(v))
             worst = idx[pick]
-        partners = [] if v is None else [names[idx[i]] for i in np.argsort(-v) if v[i] > PARTNER_SHARE and idx[i] != worst]
-        found.append(Unidentifiable(names[worst], partners))
+        partners = () if v is None else tuple(
+            parameters[idx[i]] for i in np.argsort(-v) if v[i] > PARTNER_SHARE and idx[i] != worst)
+        found.append(Unidentifiable(parameters[worst], partners))
         free[worst] = False
-    return free, found
+    return free, tuple(found)
 
 
-def _take(a, mask, axis=0):
-    """`a` where `mask` holds, along `axis`; `a` itself when it holds everywhere (no copy)."""
-    if mask.all():
-        return a
-    return a[mask] if axis == 0 else a[:, mask]
-
-
-def _stats(r):
+def _stats(r: NDArray[np.float64]) -> tuple[float, float]:
     return float(np.max(np.abs(r))), float(np.sqrt(np.mean(r**2)))
 
 
 def identify(
-    model,
-    x0,
-    actuators,
-    distances,
-    planes,
-    max_iterations=50,
-    improvement_limit=1e-10,
-    outlier_sigma=4.0,
-    eliminate_outliers=True,
-):
+    model: SystemModel,
+    x0: NDArray[np.float64],
+    actuators: NDArray[np.float64],
+    distances: NDArray[np.float64],
+    planes: NDArray[np.intp],
+    options: SolverOptions,
+) -> Fit:
     """Fit the parameter vector to measured distances (seed 7.2).
 
     Parameters
@@ -288,19 +442,20 @@ def identify(
     distances : ndarray, shape (n_samples,)
         Measured distances, m.
     planes : ndarray, shape (n_samples,), int
-    max_iterations : int
-    improvement_limit : float
-        Stop when the mean absolute correction of an iteration falls below it.
-    outlier_sigma : float
-        Eliminate samples outside mean +- k std of the errors of a converged fit.
-    eliminate_outliers : bool
+    options : SolverOptions
 
     Returns
     -------
     Fit
+
+    Raises
+    ------
+    FitError
+        When the initial model has a beam pointing away from its plane, or
+        there are fewer samples than free parameters (from the start or after
+        outlier elimination).
     """
     n_params = len(x0)
-    names = model.layout.names
     used = np.ones(len(distances), dtype=bool)
     x = x0.copy()
 
@@ -308,18 +463,19 @@ def identify(
     initial_residuals = distances - state.distances
     if not np.all(np.isfinite(initial_residuals)) or np.any(~(state.distances > 0)):
         bad = np.flatnonzero(~np.isfinite(initial_residuals) | ~(state.distances > 0))
-        raise InputError(
+        raise FitError(
             f"the initial model has the beam of {len(bad)} sample(s) pointing away from its plane "
             f"(first: sample {bad[0] + 1}); check the profile's plane and sensor against the samples"
         )
     J = model.jacobian(x, state, planes)
-    lin = _Linearization.at(J, initial_residuals)
-    free, unidentifiable = np.ones(n_params, dtype=bool), []
+    lin = Linearization.at(J, initial_residuals)
+    free = np.ones(n_params, dtype=bool)
+    unidentifiable: tuple[Unidentifiable, ...] = ()
     if not lin.full_rank():
-        free, unidentifiable = find_unidentifiable(J, names, prefer=range(model.layout.n_joints))
-        lin = _Linearization.at(J[:, free], initial_residuals)
+        free, unidentifiable = find_unidentifiable(J, model.layout.parameters)
+        lin = Linearization.at(J, initial_residuals, free)
     if free.sum() > len(distances):
-        raise InputError(f"{len(distances)} samples cannot determine {int(free.sum())} parameters; take more samples")
+        raise FitError(f"{len(distances)} samples cannot determine {int(free.sum())} parameters; take more samples")
 
     r = initial_residuals
     cost = float(r @ r)
@@ -327,69 +483,68 @@ def identify(
     damping = 0.0
     converged = False
     success = True
-    reason = f"stopped after the maximum of {max_iterations} iterations"
+    reason = f"stopped after the maximum of {options.max_iterations} iterations"
     iteration = 0
-    while iteration < max_iterations:
+    while iteration < options.max_iterations:
         iteration += 1
+        samples_used = int(used.sum())
         improvement = float(np.mean(np.abs(lin.step())))
         # Below rounding a full step gains nothing: the fit is as good as it gets.
         at_floor = lin.predicted_decrease() <= COST_RTOL * cost
-        record = IterationRecord(iteration, 0.0, 0.0, int(used.sum()), improvement)
-        if improvement >= improvement_limit and not at_floor:
+        step_damping = 0.0
+        if improvement >= options.improvement_limit and not at_floor:
             step = _damped_step(model, x, actuators, distances, planes, used, free, lin, cost, damping)
             if step is None and lin.predicted_decrease() > STALL_RTOL * cost:
                 success = False
                 reason = "diverged: no damped step lowers the cost, though the linear model says one should"
-                history.append(record)
+                history.append(IterationRecord(iteration, *_stats(_take(r, used)), samples_used, improvement))
                 break
             if step is None:
                 at_floor = True
             else:
-                x, state, r, cost, record.damping = step
-                damping = record.damping / 10.0 if record.damping > 1e-12 * lin.eigenvalues[0] else 0.0
+                x, state, r, cost, step_damping = step
+                damping = step_damping / 10.0 if step_damping > 1e-12 * lin.eigenvalues[0] else 0.0
                 J = model.jacobian(x, state, planes)
-                lin = _Linearization.at(_take(_take(J, used), free, axis=1), _take(r, used))
-        record.max_abs_error, record.rms_error = _stats(_take(r, used))
-        history.append(record)
-        if improvement >= improvement_limit and not at_floor:
+                lin = Linearization.at(_take(J, used), _take(r, used), free)
+        errors = _stats(_take(r, used))
+        if improvement >= options.improvement_limit and not at_floor:
+            history.append(IterationRecord(iteration, *errors, samples_used, improvement, step_damping))
             continue
         # Converged: eliminate outliers from this fit (seed 7.2) and fit again.
-        record.outliers_removed = _eliminate(r, used, outlier_sigma) if eliminate_outliers else 0
-        if record.outliers_removed == 0:
+        removed = _eliminate(r, used, options.outlier_sigma) if options.eliminate_outliers else 0
+        history.append(IterationRecord(iteration, *errors, samples_used, improvement, step_damping, removed))
+        if removed == 0:
             converged = True
             reason = (
-                f"converged: mean correction {improvement:.3g} below the improvement limit {improvement_limit:.3g}"
-                if improvement < improvement_limit
+                f"converged: mean correction {improvement:.3g} below the improvement limit "
+                f"{options.improvement_limit:.3g}"
+                if improvement < options.improvement_limit
                 else f"converged: no step lowers the cost further (mean correction {improvement:.3g})"
             )
             break
         if free.sum() > used.sum():
-            success = False
-            reason = "outlier elimination left too few samples"
-            break
+            raise FitError(f"outlier elimination left {int(used.sum())} samples, too few for {int(free.sum())} "
+                           "parameters; raise the outlier threshold or take more samples")
         cost = float(r[used] @ r[used])
-        lin = _Linearization.at(_take(_take(J, used), free, axis=1), _take(r, used))
+        lin = Linearization.at(_take(J, used), _take(r, used), free)
 
-    dof = max(int(used.sum()) - int(free.sum()), 1)
-    r_used = _take(r, used)
-    covariance = lin.covariance(float(r_used @ r_used) / dof)
-    if not free.all():
-        covariance_free, covariance = covariance, np.zeros((n_params, n_params))
-        covariance[np.ix_(free, free)] = covariance_free
-    std = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
     return Fit(
-        x=x, x0=x0, std=std, covariance=covariance, singular_values=lin.singular_values, free=free,
-        used=used, residuals=r, initial_residuals=initial_residuals, iterations=iteration, converged=converged,
-        success=success, reason=reason, history=history, unidentifiable=unidentifiable,
+        initial=x0, parameters=x, used=used, residuals=r, initial_residuals=initial_residuals, iterations=iteration,
+        converged=converged, success=success, reason=reason, history=tuple(history),
+        unidentifiable=unidentifiable, linearization=lin,
     )
 
 
-def _damped_step(model, x, actuators, distances, planes, used, free, lin, cost, damping):
+def _damped_step(
+    model: SystemModel, x: NDArray[np.float64], actuators: NDArray[np.float64], distances: NDArray[np.float64],
+    planes: NDArray[np.intp], used: NDArray[np.bool_], free: NDArray[np.bool_], lin: Linearization, cost: float,
+    damping: float,
+) -> tuple[NDArray[np.float64], BeamState, NDArray[np.float64], float, float] | None:
     """The first step, from `damping` up, that lowers the cost (Levenberg-Marquardt).
 
     Returns
     -------
-    tuple (x, state, residuals, cost, damping) or None
+    tuple (x (n_params,), state, residuals (n_samples,), cost, damping) or None
     """
     for _ in range(MAX_DAMPING_TRIES):
         x_new = x.copy()
@@ -407,24 +562,41 @@ def _damped_step(model, x, actuators, distances, planes, used, free, lin, cost, 
     return None
 
 
-def _eliminate(r, used, k):
-    """Mark samples outside mean +- k std of the errors in use (seed 7.2)."""
+def _eliminate(r: NDArray[np.float64], used: NDArray[np.bool_], k: float) -> int:
+    """Mark samples outside mean +- k std of the errors in use (seed 7.2); returns how many."""
     mean, std = r[used].mean(), r[used].std()
     outside = used & (np.abs(r - mean) > k * std)
     used &= ~outside
     return int(outside.sum())
 
 
-def fit_samples(profile, samples, joints=None, **options):
+def fit_samples(
+    profile: Profile, samples: SampleSet, joints: Sequence[int] | None, options: SolverOptions
+) -> tuple[SystemModel, Fit]:
     """Identify `profile`'s parameters from `samples`; see `identify`.
+
+    Parameters
+    ----------
+    profile : Profile
+    samples : SampleSet
+    joints : sequence of int or None
+        1-based joints to calibrate (None: the profile's).
+    options : SolverOptions
 
     Returns
     -------
     model : SystemModel
     fit : Fit
+
+    Raises
+    ------
+    InputError
+        When a sample names a plane the profile lacks.
+    FitError
+        When there are no samples, or `identify` cannot fit them.
     """
     if len(samples) == 0:
-        raise InputError(f"{samples.path or 'samples'}: no valid samples to calibrate with")
+        raise FitError(f"{samples.path or 'samples'}: no valid samples to calibrate with")
     n_planes = len(profile.planes)
     if samples.planes.max() >= n_planes:
         i = int(np.argmax(samples.planes >= n_planes))
@@ -434,5 +606,5 @@ def fit_samples(profile, samples, joints=None, **options):
         )
     model = SystemModel.from_profile(profile, joints)
     actuators = actuators_from_counts(samples.counts, profile.zero, profile.gain)
-    fit = identify(model, model.initial_parameters(profile), actuators, samples.distances, samples.planes, **options)
+    fit = identify(model, model.initial_parameters(profile), actuators, samples.distances, samples.planes, options)
     return model, fit

@@ -37,6 +37,9 @@ def test_report_json_and_markdown_carry_the_same_zero_references(tmp_path, mc70,
                     "## Residuals", "## Identifiability", "## Subset analysis (seed 9.3)"):
         assert heading in text
     assert "## Hold-out validation" not in text  # not computed, not shown
+    # The subset table lists the joint offsets only.
+    assert [line.split(" | ")[1] for line in text.splitlines() if line.startswith("| 20 | ")] == [
+        "joint2", "joint3", "joint4", "joint5"]
     assert data["calibration"]["rms_residual_mm"] == pytest.approx(result.residual_stats()[0])
 
 

@@ -1,5 +1,6 @@
 """Subset analysis (seed 9.3) and `planecal analyze`."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -7,6 +8,8 @@ import pytest
 from synthetic import make_samples, make_truth, write_samples
 
 from planecal_core import calibrate
+from planecal_core.calibration import solver_options
+from planecal_core.solver import SolverOptions
 from planecal_core.analysis import subset_analysis
 from planecal_core.cli import main
 
@@ -71,7 +74,8 @@ def test_subset_fit_from_the_pool_solution_equals_a_fresh_calibration(mc70, pool
     samples = pool[1].subset(np.arange(300))
     analysis = subset_analysis(mc70, samples, sizes=(50,), repeats=2, rng=np.random.default_rng(9))
     draw = np.random.default_rng(9)
-    fresh = [calibrate(mc70, samples.subset(draw.choice(300, 50, replace=False)), eliminate_outliers=False)
+    no_outliers = dataclasses.replace(solver_options(mc70), eliminate_outliers=False)
+    fresh = [calibrate(mc70, samples.subset(draw.choice(300, 50, replace=False)), options=no_outliers)
              for _ in range(2)]
     assert all(f.success for f in fresh)
     mean = np.mean([f.corrections for f in fresh], axis=0)
@@ -91,6 +95,26 @@ def test_large_share_of_the_pool_is_warned_and_oversized_skipped(mc70):
     data = analysis.to_dict()
     assert [s["size"] for s in data["sizes"]] == [20, 50]
     assert data["sizes"][0]["parameters"][0]["name"] == "joint2"
+    kinds = [p["kind"] for p in data["sizes"][0]["parameters"]]
+    assert kinds[3:6] == ["joint_offset", "sensor_origin", "sensor_origin"]
+
+
+def test_subset_fits_use_the_pools_solver_options_without_outlier_elimination(mc70, monkeypatch):
+    from planecal_core import load_samples
+    from planecal_core.analysis import subsets
+
+    samples = load_samples(EXAMPLE, mc70)
+    result = calibrate(mc70, samples, options=SolverOptions(max_iterations=7, improvement_limit=1e-9))
+    seen = []
+
+    def identify(*args):
+        seen.append(args[-1])
+        return real(*args)
+
+    real = subsets.identify
+    monkeypatch.setattr(subsets, "identify", identify)
+    subset_analysis(mc70, samples, sizes=(20,), repeats=2, bootstrap=2, result=result)
+    assert seen == [SolverOptions(7, 1e-9, 4.0, False)] * 4
 
 
 def test_cli_analyze_json(tmp_path, mc70, pool, capsys):

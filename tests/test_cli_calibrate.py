@@ -52,7 +52,8 @@ def test_unidentifiable_joints_are_named(tmp_path):
     assert sorted(json.loads(run.stdout)["unidentifiable"]) == ["joint1", "joint6"]
 
 
-def test_outlier_rows_count_data_rows_not_lines(tmp_path):
+def example_with_outlier(tmp_path):
+    """The example data set with data row 7 read 0.5 mm long."""
     lines = EXAMPLE.read_text().splitlines()
     data_lines = [i for i, line in enumerate(lines) if line[:1].isdigit()]
     fields = lines[data_lines[6]].split("\t")
@@ -60,7 +61,11 @@ def test_outlier_rows_count_data_rows_not_lines(tmp_path):
     lines[data_lines[6]] = "\t".join(fields)
     path = tmp_path / "with_outlier.txt"
     path.write_text("\n".join(lines) + "\n")
-    run = planecal("calibrate", path, "--profile", PROFILE, "--json")
+    return path
+
+
+def test_outlier_rows_count_data_rows_not_lines(tmp_path):
+    run = planecal("calibrate", example_with_outlier(tmp_path), "--profile", PROFILE, "--json")
     assert json.loads(run.stdout)["outliers"] == [7]
 
 
@@ -87,3 +92,37 @@ def test_malformed_sample_file(tmp_path):
     run = planecal("calibrate", path, "--profile", PROFILE)
     assert run.returncode == 2
     assert f"{path}:3: column 4 (q4)" in run.stderr
+
+
+def test_a_fit_that_cannot_be_made_is_one_line_and_status_1(tmp_path):
+    lines = EXAMPLE.read_text().splitlines()
+    data_lines = [i for i, line in enumerate(lines) if line[:1].isdigit()]
+    path = tmp_path / "ten.txt"
+    path.write_text("\n".join(lines[: data_lines[9] + 1]) + "\n")
+    run = planecal("calibrate", path, "--profile", PROFILE)
+    assert run.returncode == 1
+    assert run.stderr.strip() == "planecal calibrate: 10 samples cannot determine 12 parameters; take more samples"
+    assert run.stdout == ""
+
+
+def test_solver_options_come_from_the_profile_and_the_flags_override_them(tmp_path):
+    samples = example_with_outlier(tmp_path)
+    text = PROFILE.read_text()
+    assert text.count("joints = [2, 3, 4, 5]\n") == 1
+    profile = tmp_path / "settings.toml"
+    profile.write_text(text.replace("joints = [2, 3, 4, 5]\n",
+                                    "joints = [2, 3, 4, 5]\nmax_iterations = 1\neliminate_outliers = false\n"))
+
+    def calibrate_json(profile, *flags):
+        run = planecal("calibrate", samples, "--profile", profile, "--json", *flags)
+        return json.loads(run.stdout)
+
+    from_profile = calibrate_json(profile)
+    assert from_profile["iterations"] == 1 and not from_profile["converged"] and from_profile["outliers"] == []
+    flags = calibrate_json(profile, "--max-iterations", "30")
+    assert flags["converged"] and flags["iterations"] > 1 and flags["outliers"] == []
+    assert calibrate_json(PROFILE, "--no-outliers")["outliers"] == []
+    # A threshold so wide that the outlier stays, given on the command line.
+    assert calibrate_json(PROFILE, "--outlier-sigma", "1000")["outliers"] == []
+    limit = calibrate_json(profile, "--improvement-limit", "1e3")
+    assert limit["iterations"] == 1 and limit["converged"]

@@ -1,11 +1,21 @@
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from planecal_core import calibrate
-from planecal_core.errors import InputError
+from planecal_core.calibration import solver_options
+from planecal_core.errors import FitError, InputError
+from planecal_core.profile import dict_from_profile, profile_from_dict
+from planecal_core.report_text import parameter_rows, zero_rows
+from planecal_core.solver import NULL_RCOND, Linearization, SolverOptions
 from synthetic import make_samples, make_truth
+
+
+def options(profile, **changes):
+    """The profile's solver options with `changes`."""
+    return replace(solver_options(profile), **changes)
 
 
 def _data(profile, seed, n):
@@ -52,7 +62,7 @@ def test_joints_1_and_6_are_named_unidentifiable_on_one_plane(mc70):
     result = calibrate(mc70, samples, joints=(1, 2, 3, 4, 5, 6))
     assert sorted(u.name for u in result.unidentifiable) == ["joint1", "joint6"]
     joint6 = next(u for u in result.unidentifiable if u.name == "joint6")
-    assert "sensor.phi_z" in joint6.partners
+    assert "sensor.phi_z" in [p.name for p in joint6.partners]
     data = result.to_dict()
     assert sorted(data["unidentifiable"]) == ["joint1", "joint6"]
     by_name = {p["name"]: p for p in data["parameters"]}
@@ -68,32 +78,32 @@ def test_joints_1_and_6_are_named_unidentifiable_on_one_plane(mc70):
 def test_outliers_are_eliminated_from_the_converged_fit_and_named_by_row(mc70):
     _, samples = _data(mc70, 7, 80)
     samples.distances[[9, 40]] += [0.4e-3, -0.3e-3]  # data rows 10 and 41
-    result = calibrate(mc70, samples, outlier_sigma=4.0)
-    assert result.outlier_rows == [10, 41]
+    result = calibrate(mc70, samples, options=options(mc70, outlier_sigma=4.0))
+    assert result.outlier_rows == (10, 41)
     assert result.samples_used == 78
     assert sum(h.outliers_removed for h in result.history) == 2
-    kept = calibrate(mc70, samples, eliminate_outliers=False)
-    assert kept.outlier_rows == [] and kept.samples_used == 80
+    kept = calibrate(mc70, samples, options=options(mc70, eliminate_outliers=False))
+    assert kept.outlier_rows == () and kept.samples_used == 80
 
 
 def test_clean_data_lose_no_samples_to_outlier_elimination(mc70):
     # The nominal model's errors are millimetres of systematic offset: eliminating
     # on them would throw away good samples, so elimination waits for convergence.
     _, samples = _data(mc70, 8, 80)
-    result = calibrate(mc70, samples, outlier_sigma=2.5)
+    result = calibrate(mc70, samples, options=options(mc70, outlier_sigma=2.5))
     assert len(result.outlier_rows) <= 2
 
 
 def test_iteration_limit_and_history(mc70):
     _, samples = _data(mc70, 9, 60)
-    result = calibrate(mc70, samples, max_iterations=1)
+    result = calibrate(mc70, samples, options=options(mc70, max_iterations=1))
     assert result.iterations == 1 and not result.converged and "maximum" in result.reason
     assert [h.iteration for h in result.history] == [0, 1]
     full = calibrate(mc70, samples)
     rms = [h.rms_error for h in full.history]
     assert all(b <= a * (1 + 1e-12) for a, b in zip(rms, rms[1:])), "cost must never rise"
     assert full.history[0].samples_used == 60
-    loose = calibrate(mc70, samples, improvement_limit=1e3)
+    loose = calibrate(mc70, samples, options=options(mc70, improvement_limit=1e3))
     assert loose.converged and loose.iterations == 1
 
 
@@ -111,7 +121,7 @@ def test_large_initial_errors_converge_with_damping(mc70):
 
 def test_too_few_samples_is_a_clear_error(mc70):
     _, samples = _data(mc70, 11, 10)
-    with pytest.raises(InputError, match="10 samples cannot determine 12 parameters"):
+    with pytest.raises(FitError, match="10 samples cannot determine 12 parameters"):
         calibrate(mc70, samples)
 
 
@@ -129,7 +139,7 @@ def test_a_beam_pointing_away_from_the_plane_is_a_clear_error(mc70):
     _, samples = _data(mc70, 13, 30)
     flipped = mc70.with_calibration(mc70.zero, mc70.sensor_origin, mc70.sensor_phi + [np.pi, 0.0],
                                     [p.n_tilde for p in mc70.planes])
-    with pytest.raises(InputError, match="pointing away from its plane"):
+    with pytest.raises(FitError, match="pointing away from its plane"):
         calibrate(flipped, samples)
 
 
@@ -139,3 +149,60 @@ def test_zero_reference_counts_and_hex(mc70):
     assert list(result.encoder_zero_counts) == [int(round(z)) for z in result.encoder_zero]
     assert result.encoder_zero_hex[0] == "800000"
     assert all(int(h, 16) == c for h, c in zip(result.encoder_zero_hex, result.encoder_zero_counts))
+
+
+def test_calibrate_takes_its_solver_options_from_the_profile(mc70):
+    _, samples = _data(mc70, 15, 60)
+    data = dict_from_profile(mc70)
+    data["calibration"].update(max_iterations=1, improvement_limit=1e-3, outlier_sigma=2.5, eliminate_outliers=False)
+    profile = profile_from_dict(data)
+    assert solver_options(profile) == SolverOptions(1, 1e-3, 2.5, False)
+    result = calibrate(profile, samples)
+    assert result.options == solver_options(profile)
+    assert result.iterations == 1 and "maximum of 1 iterations" in result.reason
+    # Given options win over the profile's.
+    given = calibrate(profile, samples, options=SolverOptions())
+    assert given.options == SolverOptions() and given.converged and given.iterations > 1
+
+
+def test_outlier_elimination_that_leaves_too_few_samples_is_a_fit_error(mc70):
+    _, samples = _data(mc70, 16, 14)
+    with pytest.raises(FitError, match="outlier elimination left [0-9]+ samples, too few for 12 parameters"):
+        calibrate(mc70, samples, options=options(mc70, outlier_sigma=0.2))
+
+
+def test_a_sample_on_a_plane_the_profile_lacks_is_input_not_a_fit_error(mc70_3planes, mc70):
+    _, samples = _data(mc70_3planes, 17, 30)
+    with pytest.raises(InputError, match="names plane 2, but the profile has 1 plane") as error:
+        calibrate(mc70, samples)
+    assert not isinstance(error.value, FitError)
+
+
+def test_unidentifiable_parameters_show_no_std_in_the_tables(mc70):
+    _, samples = _data(mc70, 18, 80)
+    result = calibrate(mc70, samples, joints=(1, 2, 3, 4, 5, 6))
+    rows = {row[0]: row for row in parameter_rows(result)}
+    assert rows["joint1"][5] is None and rows["joint6"][5] is None
+    assert rows["joint2"][5] == pytest.approx(result.std[result.names.index("joint2")] * 1e3)
+    stds = [row[5] for row in zero_rows(result)]
+    assert stds[0] is None and stds[5] is None
+    assert stds[1:5] == pytest.approx(list(result.encoder_zero_std[1:5])) and all(s > 0 for s in stds[1:5])
+    assert not result.free[[0, 5]].any() and result.free[1:].sum() == len(result.names) - 2
+    np.testing.assert_array_equal(np.diag(result.correlation), result.free)
+    assert not result.correlation[[0, 5]].any() and not result.correlation[:, [0, 5]].any()
+
+
+def test_linearization_near_the_null_threshold_keeps_its_digits():
+    # A direction the data barely determine, above the null threshold: the
+    # normal matrix alone would lose its smallest singular value to rounding.
+    rng = np.random.default_rng(19)
+    U, _ = np.linalg.qr(rng.normal(size=(200, 6)))
+    V, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+    J = (U * [1.0, 0.5, 0.1, 1e-2, 1e-4, 1e-7]) @ V.T
+    norms = np.linalg.norm(J, axis=0)
+    _, S, Vt = np.linalg.svd(J / norms, full_matrices=False)
+    assert NULL_RCOND < S[-1] / S[0] < 1e-6
+    lin = Linearization.at(J, variance=4.0)
+    np.testing.assert_allclose(lin.singular_values, S, rtol=1e-6)
+    expected = np.sqrt(np.sum((Vt.T / S) ** 2, axis=1)) / norms * 2.0
+    np.testing.assert_allclose(lin.std, expected, rtol=1e-6)

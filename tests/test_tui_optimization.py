@@ -7,6 +7,7 @@ import numpy as np
 from textual.widgets import DataTable, Input, OptionList, Static
 
 from planecal_core import load_profile
+from planecal_core.solver import SolverOptions
 from planecal_tui import make_app
 from planecal_tui.screens import OptimizationScreen, PathDialog
 from planecal_tui.widgets import PlotView
@@ -114,6 +115,7 @@ async def test_outliers_off_and_max_iterations_reach_the_solver(tmp_path):
         await settle(pilot)
         result = app.screen.result
         assert result.iterations == 1 and not result.converged
+        assert not result.options.eliminate_outliers and result.options.max_iterations == 1
 
 
 async def test_the_file_just_sampled_is_offered_first(tmp_path):
@@ -146,3 +148,34 @@ async def test_open_dialog_refuses_a_missing_file_and_escape_cancels(tmp_path, m
         await pilot.press("escape")
         assert isinstance(app.screen, OptimizationScreen)
         assert app.screen.query_one("#samples", Input).value == ""
+
+
+def profile_with(tmp_path, settings):
+    """The MC70 profile with `settings` added to its [calibration]."""
+    text = PROFILE.read_text()
+    assert text.count("joints = [2, 3, 4, 5]\n") == 1
+    path = tmp_path / "settings.toml"
+    path.write_text(text.replace("joints = [2, 3, 4, 5]\n", "joints = [2, 3, 4, 5]\n" + settings))
+    return path
+
+
+async def test_controls_start_from_the_profiles_solver_options(tmp_path):
+    profile = profile_with(tmp_path, "max_iterations = 7\nimprovement_limit = 1e-8\noutlier_sigma = 3.5\n")
+    app = make_app(profile=profile, samples=SAMPLES, start="optimization")
+    async with app.run_test(size=(100, 30)) as pilot:
+        values = [app.screen.query_one(f"#{name}", Input).value
+                  for name in ("outlier_sigma", "improvement_limit", "max_iterations")]
+        assert values == ["3.5", "1e-08", "7"]
+        await pilot.press("ctrl+r")
+        await settle(pilot)
+        assert app.screen.result.options == SolverOptions(7, 1e-8, 3.5, True)
+
+
+async def test_outliers_off_in_the_profile_is_a_zero_threshold(tmp_path):
+    profile = profile_with(tmp_path, "outlier_sigma = 3.5\neliminate_outliers = false\n")
+    app = make_app(profile=profile, samples=SAMPLES, start="optimization")
+    async with app.run_test(size=(100, 30)) as pilot:
+        assert app.screen.query_one("#outlier_sigma", Input).value == "0"
+        await pilot.press("ctrl+r")
+        await settle(pilot)
+        assert app.screen.result.options == SolverOptions(outlier_sigma=3.5, eliminate_outliers=False)

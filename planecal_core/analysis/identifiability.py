@@ -20,13 +20,20 @@ relationships").
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..kinematics import geometric_jacobians
-from ..model import SystemModel, actuators_from_counts
-from ..solver import NULL_RCOND, correlation_from_covariance, find_unidentifiable
+from ..model import Parameter, ParameterKind, ParameterLayout, SystemModel, actuators_from_counts
+from ..solver import Linearization, Unidentifiable, find_unidentifiable
+
+if TYPE_CHECKING:
+    from ..calibration import CalibrationResult
+    from ..profile import Profile
 
 #: Standard deviation of one reading assumed for poses without readings, m.
 #: The laser's own noise is about 2 um; joint noise and unmodelled effects
@@ -42,9 +49,13 @@ TARGET_FLANGE_MM = 0.02
 INFLATION_LIMIT = 4.0
 #: Plates whose normals are closer than this add little (degrees).
 MIN_PLANE_ANGLE_DEG = 45.0
+#: Joints whose offset no set of plates can tell from another motion (seed 6.2),
+#: and that motion.
+INDISTINGUISHABLE_JOINTS = {1: "rotating the plates about the base axis",
+                            6: "turning the sensor about the flange axis"}
 
 
-@dataclass
+@dataclass(frozen=True)
 class JointPrecision:
     """How well one joint offset is determined.
 
@@ -67,7 +78,7 @@ class JointPrecision:
     std_flange_mm: float | None
     inflation: float | None
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         return {
             "joint": self.joint,
             "std_mrad": None if self.std_rad is None else self.std_rad * 1e3,
@@ -77,13 +88,22 @@ class JointPrecision:
         }
 
 
-@dataclass
+class CollinearPair(NamedTuple):
+    """Two parameters whose estimates are nearly collinear."""
+
+    first: Parameter
+    second: Parameter
+    correlation: float
+
+
+@dataclass(frozen=True, eq=False)
 class Identifiability:
     """The identifiability summary of one pose set.
 
     Attributes
     ----------
-    names : list of str
+    parameters : tuple of Parameter
+        Every parameter of the model, shape (n_params,).
     singular_values : ndarray, shape (n_free,)
         Of the column-scaled Jacobian of the identifiable parameters.
     condition_number, o1, o3 : float
@@ -91,9 +111,9 @@ class Identifiability:
         Predicted 1-sigma of every parameter (rad, m, 1/m); 0 where frozen.
     correlation : ndarray, shape (n_params, n_params)
     free : ndarray, shape (n_params,), bool
-    unidentifiable : list of solver.Unidentifiable
-    collinear : list of (str, str, float)
-        Parameter pairs with ``|correlation| > COLLINEAR_LIMIT``.
+    unidentifiable : tuple of solver.Unidentifiable
+    collinear : list of CollinearPair
+        Parameter pairs with ``|correlation| > COLLINEAR_LIMIT``, most correlated first.
     joints : list of JointPrecision
     noise : float
         Standard deviation of one reading used, m.
@@ -107,29 +127,34 @@ class Identifiability:
     recommendations : list of str
     """
 
-    names: list
-    singular_values: np.ndarray
+    parameters: tuple[Parameter, ...]
+    singular_values: NDArray[np.float64]
     condition_number: float
     o1: float
     o3: float
-    std: np.ndarray
-    correlation: np.ndarray
-    free: np.ndarray
-    unidentifiable: list
-    collinear: list
-    joints: list
+    std: NDArray[np.float64]
+    correlation: NDArray[np.float64]
+    free: NDArray[np.bool_]
+    unidentifiable: tuple[Unidentifiable, ...]
+    collinear: list[CollinearPair]
+    joints: list[JointPrecision]
     noise: float
     n_samples: int
-    plane_counts: list
+    plane_counts: list[int]
     plane_angle_deg: float | None
-    joint1_span_deg: list = field(default_factory=list)
-    recommendations: list = field(default_factory=list)
+    joint1_span_deg: list[float] = field(default_factory=list)
+    recommendations: list[str] = field(default_factory=list)
 
-    def joint(self, j):
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Parameter names, shape (n_params,)."""
+        return tuple(p.name for p in self.parameters)
+
+    def joint(self, j: int) -> JointPrecision:
         """The `JointPrecision` of 1-based joint `j`."""
         return next(p for p in self.joints if p.joint == j)
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         return {
             "n_samples": self.n_samples,
             "plane_counts": list(self.plane_counts),
@@ -141,16 +166,16 @@ class Identifiability:
             "o1": self.o1,
             "o3": self.o3,
             "parameters": [
-                {"name": n, "predicted_std": float(self.std[i]) if self.free[i] else None}
-                for i, n in enumerate(self.names)
+                {"name": p.name, "predicted_std": float(self.std[p.index]) if self.free[p.index] else None}
+                for p in self.parameters
             ],
             "unidentifiable": [u.message() for u in self.unidentifiable],
-            "collinear": [{"a": a, "b": b, "correlation": r} for a, b, r in self.collinear],
+            "collinear": [{"a": a.name, "b": b.name, "correlation": r} for a, b, r in self.collinear],
             "joints": [p.to_dict() for p in self.joints],
             "recommendations": list(self.recommendations),
         }
 
-    def summary_lines(self):
+    def summary_lines(self) -> list[str]:
         """Plain-text summary for the terminal and the report."""
         lines = [
             f"{self.n_samples} poses on {sum(1 for c in self.plane_counts if c)} plate(s) "
@@ -164,12 +189,13 @@ class Identifiability:
             else:
                 lines.append(f"q{p.joint:<6}{p.std_rad * 1e3:>10.4f}{p.std_counts:>12.2f}"
                              f"{p.std_flange_mm:>11.4f}{p.inflation:>11.2f}")
-        lines += [f"collinear: {a} ~ {b} (correlation {r:+.3f})" for a, b, r in self.collinear]
+        lines += [f"collinear: {a.name} ~ {b.name} (correlation {r:+.3f})" for a, b, r in self.collinear]
         lines += [f"recommendation: {r}" for r in self.recommendations]
         return lines
 
 
-def pose_jacobian(model, x, actuators, planes):
+def pose_jacobian(model: SystemModel, x: NDArray[np.float64], actuators: NDArray[np.float64],
+                  planes: NDArray[np.intp]) -> NDArray[np.float64]:
     """Parameter Jacobian of the predicted distances at `x` (seed 6.2.2).
 
     Parameters
@@ -186,26 +212,31 @@ def pose_jacobian(model, x, actuators, planes):
     return model.jacobian(x, model.state(x, actuators, planes), planes)
 
 
-def flange_lever_arms(profile, model, x, actuators):
+def flange_lever_arms(profile: Profile, layout: ParameterLayout, x: NDArray[np.float64],
+                      actuators: NDArray[np.float64]) -> NDArray[np.float64]:
     """RMS flange displacement per radian of each calibrated actuator offset.
 
     Parameters
     ----------
+    profile : Profile
+    layout : ParameterLayout
+    x : ndarray, shape (n_params,)
     actuators : ndarray, shape (n, 6)
 
     Returns
     -------
     ndarray, shape (n_joints,)
-        m/rad, in the order of ``model.layout.joints``.
+        m/rad, in the order of ``layout.joints``.
     """
-    qs = (actuators + model.layout.offsets(x)) @ profile.coupling.T
+    qs = (actuators + layout.offsets(x)) @ profile.coupling.T
     linear = geometric_jacobians(profile.dh, qs)[:, :3, :]
-    index = [j - 1 for j in model.layout.joints]
+    index = [j - 1 for j in layout.joints]
     moves = linear @ profile.coupling[:, index]
     return np.sqrt(np.mean(np.sum(moves**2, axis=1), axis=0))
 
 
-def identifiability(profile, counts, planes, joints=None, x=None, noise=None):
+def identifiability(profile: Profile, counts: ArrayLike, planes: ArrayLike, joints: Sequence[int] | None = None,
+                    x: NDArray[np.float64] | None = None, noise: float | None = None) -> Identifiability:
     """Identifiability summary of a pose set.
 
     Parameters
@@ -231,14 +262,17 @@ def identifiability(profile, counts, planes, joints=None, x=None, noise=None):
     planes = np.asarray(planes, dtype=int)
     actuators = actuators_from_counts(counts, profile.zero, profile.gain)
     J = pose_jacobian(model, x, actuators, planes)
-    return identifiability_of_jacobian(profile, model, x, actuators, planes, J,
-                                       DEFAULT_NOISE if noise is None else noise)
+    free, unidentifiable = find_unidentifiable(J, model.layout.parameters)
+    noise = DEFAULT_NOISE if noise is None else noise
+    lin = Linearization.at(J, free=free, variance=noise**2)
+    return _summary(profile, model.layout, x, actuators, planes, lin, unidentifiable)
 
 
-def identifiability_of_result(result):
+def identifiability_of_result(result: CalibrationResult) -> Identifiability:
     """Identifiability summary of a calibration's own samples, at its solution.
 
-    The reading noise is the residual standard deviation of the fit, so the
+    It is the fit's own linearization (samples in use, free parameters), with
+    the residual standard deviation of the fit as the reading noise: the
     predicted standard deviations are the ones `calibrate` reports.
 
     Parameters
@@ -250,66 +284,57 @@ def identifiability_of_result(result):
     Identifiability
     """
     samples = result.samples.subset(result.used)
-    n_free = len(result.names) - len(result.unidentifiable)
-    r = result.residuals[result.used]
-    noise = float(np.sqrt(r @ r / max(len(r) - n_free, 1)))
-    return identifiability(result.profile, samples.counts, samples.planes, result.joints, result.parameters, noise)
+    actuators = actuators_from_counts(samples.counts, result.profile.zero, result.profile.gain)
+    return _summary(result.profile, result.layout, result.parameters, actuators, samples.planes,
+                    result.linearization, result.unidentifiable)
 
 
-def identifiability_of_jacobian(profile, model, x, actuators, planes, J, noise):
-    """The summary from a Jacobian already computed; see `identifiability`."""
-    lay = model.layout
-    names = lay.names
-    free, unidentifiable = find_unidentifiable(J, names, prefer=range(lay.n_joints))
-    Jf = J[:, free]
-    scale = np.linalg.norm(Jf, axis=0)
-    _, S, Vt = np.linalg.svd(Jf / scale, full_matrices=False)
-    inv_S2 = np.where(S > NULL_RCOND * S[0], 1.0 / S**2, 0.0)
-    scaled_inverse = (Vt.T * inv_S2) @ Vt
-    n_params = len(names)
-    covariance = np.zeros((n_params, n_params))
-    covariance[np.ix_(free, free)] = scaled_inverse / np.outer(scale, scale) * noise**2
-    std = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
-    inflation = np.zeros(n_params)
-    inflation[free] = np.sqrt(np.clip(np.diag(scaled_inverse), 0.0, None))
-    correlation = correlation_from_covariance(covariance, free)
+def _summary(
+    profile: Profile, layout: ParameterLayout, x: NDArray[np.float64], actuators: NDArray[np.float64],
+    planes: NDArray[np.intp], lin: Linearization, unidentifiable: tuple[Unidentifiable, ...],
+) -> Identifiability:
+    """The summary of a linearization at `x` of the poses `actuators` (n, 6) on `planes` (n,).
+
+    The reading noise is the linearization's; `unidentifiable` names its frozen parameters.
+    """
+    parameters = layout.parameters
+    std, correlation = lin.std, lin.correlation
     collinear = [
-        (names[i], names[k], float(correlation[i, k]))
-        for i in range(n_params) for k in range(i + 1, n_params)
-        if abs(correlation[i, k]) > COLLINEAR_LIMIT
+        CollinearPair(a, b, float(correlation[a.index, b.index]))
+        for i, a in enumerate(parameters) for b in parameters[i + 1:]
+        if abs(correlation[a.index, b.index]) > COLLINEAR_LIMIT
     ]
-    collinear.sort(key=lambda t: -abs(t[2]))
-    levers = flange_lever_arms(profile, model, x, actuators)
+    collinear.sort(key=lambda c: -abs(c.correlation))
+    levers = flange_lever_arms(profile, layout, x, actuators)
     precisions = []
-    for i, j in enumerate(lay.joints):
-        if not free[i]:
+    for j, p, lever in zip(layout.joints, layout.of_kind(ParameterKind.JOINT_OFFSET), levers):
+        if not lin.free[p.index]:
             precisions.append(JointPrecision(j, None, None, None, None))
             continue
-        precisions.append(JointPrecision(
-            j, float(std[i]), float(std[i] * abs(profile.gain[j - 1])), float(std[i] * levers[i] * 1e3),
-            float(inflation[i]),
-        ))
+        s = float(std[p.index])
+        precisions.append(JointPrecision(j, s, s * abs(float(profile.gain[j - 1])), s * lever * 1e3,
+                                         float(lin.inflation[p.index])))
     normals = [profile.planes[k].normal for k in range(len(profile.planes)) if np.any(planes == k)]
     angle = None
     if len(normals) > 1:
         cosines = [abs(float(np.dot(a, b))) for i, a in enumerate(normals) for b in normals[i + 1:]]
         angle = float(np.degrees(np.arccos(np.clip(min(cosines), -1.0, 1.0))))
-    q1 = ((actuators + lay.offsets(x)) @ profile.coupling.T)[:, 0]
+    q1 = ((actuators + layout.offsets(x)) @ profile.coupling.T)[:, 0]
     spans = [float(np.degrees(np.ptp(q1[planes == k]))) if np.any(planes == k) else 0.0
              for k in range(len(profile.planes))]
+    S = lin.singular_values
     summary = Identifiability(
-        names=names, singular_values=S, condition_number=float(S[0] / S[-1]) if S[-1] > 0 else float("inf"),
+        parameters=parameters, singular_values=S, condition_number=lin.condition_number,
         o1=float(np.exp(np.mean(np.log(np.maximum(S, 1e-300))))), o3=float(S[-1]), std=std,
-        correlation=correlation, free=free, unidentifiable=unidentifiable, collinear=collinear,
-        joints=precisions, noise=float(noise), n_samples=len(planes),
+        correlation=correlation, free=lin.free, unidentifiable=unidentifiable, collinear=collinear,
+        joints=precisions, noise=float(np.sqrt(lin.variance)), n_samples=len(planes),
         plane_counts=[int(np.sum(planes == k)) for k in range(len(profile.planes))], plane_angle_deg=angle,
         joint1_span_deg=spans,
     )
-    summary.recommendations = recommendations(summary)
-    return summary
+    return replace(summary, recommendations=recommendations(summary))
 
 
-def recommendations(summary, target_mm=TARGET_FLANGE_MM):
+def recommendations(summary: Identifiability, target_mm: float = TARGET_FLANGE_MM) -> list[str]:
     """What the operator can do about poorly determined joint offsets.
 
     Parameters
@@ -324,26 +349,30 @@ def recommendations(summary, target_mm=TARGET_FLANGE_MM):
     """
     out = []
     for u in summary.unidentifiable:
-        if u.name in ("joint1", "joint6"):
-            what = ("rotating the plates about the base axis" if u.name == "joint1"
-                    else "turning the sensor about the flange axis")
-            out.append(f"{u.name.replace('joint', 'joint ')} cannot be calibrated on plates: its offset is "
-                       f"indistinguishable from {what} (seed 6.2); leave it out of [calibration] joints")
-        elif u.name.startswith("joint"):
-            out.append(f"{u.name.replace('joint', 'joint ')} is not identifiable from these poses; "
+        if u.parameter.kind is not ParameterKind.JOINT_OFFSET:
+            continue
+        joint = u.parameter.joint
+        if joint in INDISTINGUISHABLE_JOINTS:
+            out.append(f"joint {joint} cannot be calibrated on plates: its offset is "
+                       f"indistinguishable from {INDISTINGUISHABLE_JOINTS[joint]} (seed 6.2); "
+                       "leave it out of [calibration] joints")
+        else:
+            out.append(f"joint {joint} is not identifiable from these poses; "
                        "take poses that move it, on more than one plate")
     n_used = sum(1 for c in summary.plane_counts if c)
-    poor = [p for p in summary.joints if p.std_rad is not None
+    offsets = {p.joint: p for p in summary.parameters if p.kind is ParameterKind.JOINT_OFFSET}
+    poor = [(p.joint, p.std_rad, p.std_flange_mm, p.inflation) for p in summary.joints
+            if p.std_rad is not None and p.std_flange_mm is not None and p.inflation is not None
             and (p.std_flange_mm > target_mm or p.inflation > INFLATION_LIMIT)]
-    for p in sorted(poor, key=lambda p: -p.std_flange_mm):
-        where = (f"joint {p.joint} is poorly determined with {'one plane' if n_used == 1 else f'{n_used} planes'} "
-                 f"(predicted {p.std_rad * 1e3:.2g} mrad, {p.std_flange_mm:.2g} mm at the flange, "
-                 f"{p.inflation:.1f} times what it would be alone)")
-        partners = [b if a == f"joint{p.joint}" else a for a, b, _ in summary.collinear
-                    if f"joint{p.joint}" in (a, b)]
+    for joint, std_rad, flange_mm, inflation in sorted(poor, key=lambda t: -t[2]):
+        where = (f"joint {joint} is poorly determined with {'one plane' if n_used == 1 else f'{n_used} planes'} "
+                 f"(predicted {std_rad * 1e3:.2g} mrad, {flange_mm:.2g} mm at the flange, "
+                 f"{inflation:.1f} times what it would be alone)")
+        offset = offsets[joint]
+        partners = [(b if a == offset else a).name for a, b, _ in summary.collinear if offset in (a, b)]
         if partners:
             where += f"; it trades off against {', '.join(partners)}"
-        if p.joint == 2:
+        if joint == 2:
             # At a fixed joint 1 a turn of joint 2 is a rigid tilt of the plate
             # (the plate's own parameters absorb it); only joint 1 turning
             # between poses on one plate tells them apart.
@@ -357,7 +386,7 @@ def recommendations(summary, target_mm=TARGET_FLANGE_MM):
             out.append(f"{where}; the plates' normals are at most {summary.plane_angle_deg:.0f} degrees apart: "
                        f"add or turn a plate to at least {MIN_PLANE_ANGLE_DEG:.0f} degrees from the others")
         else:
-            needed = int(np.ceil(summary.n_samples * (p.std_flange_mm / target_mm) ** 2))
+            needed = int(np.ceil(summary.n_samples * (flange_mm / target_mm) ** 2))
             more = (f"about {needed} samples would reach {target_mm} mm" if needed <= 4 * summary.n_samples
                     else f"more samples alone would need about {needed} to reach {target_mm} mm")
             out.append(f"{where}; {more}; plan the poses (planecal plan) and widen the orientation cone")

@@ -19,23 +19,30 @@ criterion is the same for every subset.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from ..calibration import calibrate
+from ..calibration import calibrate, solver_options
 from ..errors import InputError
-from ..model import SystemModel, actuators_from_counts
+from ..model import ParameterKind, SystemModel, actuators_from_counts
 from ..samples import SampleSet
 from ..solver import find_unidentifiable
-from .identifiability import DEFAULT_NOISE, identifiability, pose_jacobian
+from .identifiability import DEFAULT_NOISE, Identifiability, identifiability, pose_jacobian
+
+if TYPE_CHECKING:
+    from ..profile import Profile
+    from .truth import GroundTruth
 
 CRITERIA = ("d", "joints")
 #: Ridge on the scaled information matrix while it is still singular.
 RIDGE = 1e-6
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class PosePlan:
     """Poses chosen from a pool of candidates.
 
@@ -50,30 +57,40 @@ class PosePlan:
         Of the chosen poses at the nominal parameters.
     """
 
-    index: np.ndarray
-    counts: np.ndarray
-    planes: np.ndarray
+    index: NDArray[np.intp]
+    counts: NDArray[np.int64]
+    planes: NDArray[np.intp]
     criterion: str
-    identifiability: object
+    identifiability: Identifiability
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         return {"criterion": self.criterion, "count": len(self.index), "candidates": self.index.tolist(),
                 "per_plane": np.bincount(self.planes, minlength=len(self.identifiability.plane_counts)).tolist(),
                 "identifiability": self.identifiability.to_dict()}
 
 
-def _scaled_pool(profile, counts, planes, joints):
+def _scaled_pool(profile: Profile, counts: NDArray[np.int64], planes: NDArray[np.intp],
+                 joints: Sequence[int] | None) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """The candidates' Jacobian of the identifiable parameters, columns scaled by their RMS.
+
+    Returns
+    -------
+    Js : ndarray, shape (n_candidates, n_free)
+    joint_columns : ndarray, shape (n_free_joints,), int
+        The columns of `Js` that are joint offsets.
+    """
     model = SystemModel.from_profile(profile, joints)
     x = model.initial_parameters(profile)
     J = pose_jacobian(model, x, actuators_from_counts(counts, profile.zero, profile.gain), planes)
-    free, _ = find_unidentifiable(J, model.layout.names, prefer=range(model.layout.n_joints))
+    free, _ = find_unidentifiable(J, model.layout.parameters)
     J = J[:, free]
     scale = np.sqrt(np.mean(J**2, axis=0))
-    joint_columns = np.flatnonzero(free[: model.layout.n_joints])
+    joint_columns = np.flatnonzero(model.layout.mask(ParameterKind.JOINT_OFFSET)[free])
     return J / scale, joint_columns
 
 
-def plan_poses(profile, counts, planes, n, joints=None, criterion="joints", noise=None):
+def plan_poses(profile: Profile, counts: ArrayLike, planes: ArrayLike, n: int, joints: Sequence[int] | None = None,
+               criterion: str = "joints", noise: float | None = None) -> PosePlan:
     """Choose `n` poses from candidates to maximize the identifiability.
 
     Parameters
@@ -125,7 +142,7 @@ def plan_poses(profile, counts, planes, n, joints=None, criterion="joints", nois
     return PosePlan(index, counts[index], planes[index], criterion, summary)
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class DesignComparison:
     """Planned against random poses for the same N, predicted and simulated.
 
@@ -141,15 +158,15 @@ class DesignComparison:
     """
 
     n: int
-    joints: tuple
-    predicted_planned: np.ndarray
-    predicted_random: np.ndarray
-    simulated_planned: np.ndarray
-    simulated_random: np.ndarray
+    joints: tuple[int, ...]
+    predicted_planned: NDArray[np.float64]
+    predicted_random: NDArray[np.float64]
+    simulated_planned: NDArray[np.float64]
+    simulated_random: NDArray[np.float64]
     repeats: int
 
-    def to_dict(self):
-        def mrad(a):
+    def to_dict(self) -> dict[str, Any]:
+        def mrad(a: NDArray[np.float64]) -> list[float]:
             return (np.asarray(a) * 1e3).tolist()
 
         return {"n": self.n, "joints": list(self.joints), "repeats": self.repeats,
@@ -158,7 +175,8 @@ class DesignComparison:
                 "simulated_planned_mrad": mrad(self.simulated_planned),
                 "simulated_random_mrad": mrad(self.simulated_random)}
 
-    def lines(self):
+    def lines(self) -> list[str]:
+        """The comparison as a text table, mrad."""
         out = [f"{self.n} poses, std of the joint offsets in mrad ({self.repeats} simulated calibrations each):",
                f"{'joint':<7}{'pred. planned':>15}{'pred. random':>14}{'sim. planned':>14}{'sim. random':>13}"]
         for i, j in enumerate(self.joints):
@@ -167,11 +185,14 @@ class DesignComparison:
         return out
 
 
-def simulated_spread(profile, truth, counts, planes, draw, repeats, rng, laser_noise, joints=None):
+def simulated_spread(profile: Profile, truth: GroundTruth, counts: NDArray[np.int64], planes: NDArray[np.intp],
+                     draw: Callable[[], NDArray[np.intp]], repeats: int, rng: np.random.Generator,
+                     laser_noise: float, joints: Sequence[int] | None = None) -> NDArray[np.float64]:
     """Spread of the joint offsets over repeated calibrations on a simulated cell.
 
     Parameters
     ----------
+    profile : Profile
     truth : GroundTruth
     counts : ndarray, shape (n_candidates, 6)
     planes : ndarray, shape (n_candidates,)
@@ -181,28 +202,48 @@ def simulated_spread(profile, truth, counts, planes, draw, repeats, rng, laser_n
     rng : numpy.random.Generator
     laser_noise : float
         m.
+    joints : sequence of int, optional
 
     Returns
     -------
     ndarray, shape (n_joints,)
         rad.
     """
+    # Simulated readings have no outliers to eliminate.
+    options = replace(solver_options(profile), eliminate_outliers=False)
     offsets = []
     for _ in range(repeats):
         index = draw()
         d = truth.distances(profile, counts[index], planes[index], rng, laser_noise)
         samples = SampleSet(counts[index], d, planes[index], np.arange(1, len(index) + 1))
-        result = calibrate(profile, samples, joints, eliminate_outliers=False)
+        result = calibrate(profile, samples, joints, options=options)
         if result.success:
-            offsets.append(result.corrections[: len(result.joints)])
+            offsets.append(result.corrections[result.layout.mask(ParameterKind.JOINT_OFFSET)])
     if len(offsets) < 2:
         raise InputError("simulated calibrations failed; check the candidates against the profile")
     return np.std(offsets, axis=0, ddof=1)
 
 
-def compare_designs(profile, truth, counts, planes, n, repeats=30, rng=None, laser_noise=2e-6, joints=None,
-                    criterion="joints"):
+def compare_designs(profile: Profile, truth: GroundTruth, counts: NDArray[np.int64], planes: NDArray[np.intp],
+                    n: int, repeats: int = 30, rng: np.random.Generator | None = None, laser_noise: float = 2e-6,
+                    joints: Sequence[int] | None = None, criterion: str = "joints") -> DesignComparison:
     """Planned against random poses on a simulated cell (the gain of planning).
+
+    Parameters
+    ----------
+    profile : Profile
+    truth : GroundTruth
+    counts : ndarray, shape (n_candidates, 6)
+    planes : ndarray, shape (n_candidates,), int
+    n : int
+        Poses to plan, and to draw at random.
+    repeats : int
+        Random draws, and simulated calibrations of each design.
+    rng : numpy.random.Generator, optional
+    laser_noise : float
+        m.
+    joints : sequence of int, optional
+    criterion : {"joints", "d"}
 
     Returns
     -------
@@ -212,7 +253,7 @@ def compare_designs(profile, truth, counts, planes, n, repeats=30, rng=None, las
     plan = plan_poses(profile, counts, planes, n, joints, criterion, noise=laser_noise)
     n_joints = len(plan.identifiability.joints)
 
-    def random_draw():
+    def random_draw() -> NDArray[np.intp]:
         return rng.choice(len(counts), n, replace=False)
 
     random_std = [[p.std_rad or np.nan for p in identifiability(

@@ -8,19 +8,29 @@ computed (subset analysis, validation) are left out, not faked.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import InputError
+from ..model import ParameterKind
 from ..report_text import histogram_counts, parameter_rows, zero_rows
-from .identifiability import identifiability_of_result
+from .identifiability import Identifiability, identifiability_of_result
+
+if TYPE_CHECKING:
+    from ..calibration import CalibrationResult
+    from .accuracy import AccuracyTest
+    from .subsets import SubsetAnalysis
+    from .validation import GaugeMeasurement, HoldoutResult
 
 BAR_WIDTH = 40
 
 
-def text_histogram(values_mm, bins=12):
+def text_histogram(values_mm: ArrayLike, bins: int = 12) -> list[str]:
     """A histogram as text lines: ``[lo, hi) mm  count  ####``."""
     counts, edges = histogram_counts(values_mm, bins)
     top = max(int(counts.max()), 1)
@@ -28,7 +38,7 @@ def text_histogram(values_mm, bins=12):
             for i, c in enumerate(counts)]
 
 
-def text_bars(labels, values, unit):
+def text_bars(labels: Sequence[str], values: ArrayLike, unit: str) -> list[str]:
     """Horizontal bars on a log scale (errors span decades), one per label."""
     values = np.asarray(values, dtype=float)
     positive = values[values > 0]
@@ -42,7 +52,10 @@ def text_bars(labels, values, unit):
     return lines
 
 
-def report_data(result, identifiability=None, subsets=None, holdout=None, accuracy=None, gauge=None):
+def report_data(result: CalibrationResult, identifiability: Identifiability | None = None,
+                subsets: SubsetAnalysis | None = None, holdout: HoldoutResult | None = None,
+                accuracy: AccuracyTest | None = None,
+                gauge: dict[str, GaugeMeasurement] | None = None) -> dict[str, Any]:
     """Everything the report says, as one JSON-ready dict.
 
     Parameters
@@ -92,17 +105,17 @@ def report_data(result, identifiability=None, subsets=None, holdout=None, accura
     }
 
 
-def _table(header, rows):
+def _table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> list[str]:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     return lines
 
 
-def _num(v, fmt):
+def _num(v: float | None, fmt: str) -> str:
     return "-" if v is None else format(v, fmt)
 
 
-def render_markdown(data):
+def render_markdown(data: dict[str, Any]) -> str:
     """The Markdown report of `report_data`'s dict."""
     cal = data["calibration"]
     out = [f"# Calibration report: {data['profile']['name']}", "",
@@ -143,7 +156,7 @@ def render_markdown(data):
     return "\n".join(out)
 
 
-def _identifiability_md(ident):
+def _identifiability_md(ident: dict[str, Any]) -> list[str]:
     out = ["## Identifiability", "",
            f"{ident['n_samples']} poses, reading noise {ident['noise_mm']:.4f} mm. Column-scaled Jacobian: "
            f"condition number {ident['condition_number']:.4g}, O1 {ident['o1']:.4g}, O3 {ident['o3']:.4g}.", ""]
@@ -159,7 +172,7 @@ def _identifiability_md(ident):
     return out + [""]
 
 
-def _subsets_md(sub):
+def _subsets_md(sub: dict[str, Any]) -> list[str]:
     out = ["## Subset analysis (seed 9.3)", "",
            f"Random subsets of the pool of {sub['pool_size']} samples, each calibrated; joint offset corrections "
            "in mrad. `pred. std` is what the covariance predicts for an independent set of that size; "
@@ -167,7 +180,7 @@ def _subsets_md(sub):
     rows = []
     for size in sub["sizes"]:
         for p in size["parameters"]:
-            if p["name"].startswith("joint"):
+            if p["kind"] == ParameterKind.JOINT_OFFSET.key:
                 rows.append([size["size"], p["name"], f"{p['mean'] * 1e3:.4f}", f"{p['std'] * 1e3:.4f}",
                              f"{p['min'] * 1e3:.4f}", f"{p['max'] * 1e3:.4f}", f"{p['predicted_std'] * 1e3:.4f}",
                              f"{p['expected_spread'] * 1e3:.4f}"])
@@ -182,7 +195,7 @@ def _subsets_md(sub):
     return out + [""]
 
 
-def _validation_md(data):
+def _validation_md(data: dict[str, Any]) -> list[str]:
     out = []
     if data["holdout"]:
         h = data["holdout"]
@@ -214,7 +227,8 @@ def _validation_md(data):
     return out
 
 
-def write_report(result, path, json_path=None, **sections):
+def write_report(result: CalibrationResult, path: str | Path, json_path: str | Path | None = None,
+                 **sections: Any) -> dict[str, Any]:
     """Write the Markdown report, and its data as JSON when `json_path` is given.
 
     Parameters
@@ -232,10 +246,10 @@ def write_report(result, path, json_path=None, **sections):
         The report's data.
     """
     data = report_data(result, **sections)
-    for target, text in ((path, render_markdown(data) + "\n"),
-                         (json_path, None if json_path is None else json.dumps(data, indent=2) + "\n")):
-        if target is None:
-            continue
+    outputs = [(path, render_markdown(data) + "\n")]
+    if json_path is not None:
+        outputs.append((json_path, json.dumps(data, indent=2) + "\n"))
+    for target, text in outputs:
         try:
             Path(target).write_text(text, encoding="utf-8")
         except OSError as exc:

@@ -21,14 +21,21 @@ to the same minimum that a start from the nominal profile reaches.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from ..calibration import calibrate
-from ..errors import InputError
-from ..model import SystemModel, actuators_from_counts
+from ..calibration import CalibrationResult, calibrate
+from ..errors import FitError
+from ..model import Parameter, ParameterKind, SystemModel, actuators_from_counts
 from ..solver import identify
+
+if TYPE_CHECKING:
+    from ..profile import Profile
+    from ..samples import SampleSet
 
 DEFAULT_SIZES = (30, 50, 100, 150)
 DEFAULT_REPEATS = 10
@@ -36,7 +43,7 @@ DEFAULT_REPEATS = 10
 MAX_INDEPENDENT_SHARE = 0.2
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class SubsetRow:
     """Statistics of the corrections of all subsets of one size.
 
@@ -60,21 +67,21 @@ class SubsetRow:
     size: int
     fits: int
     repeats: int
-    mean: np.ndarray
-    std: np.ndarray
-    min: np.ndarray
-    max: np.ndarray
-    predicted_std: np.ndarray
-    expected_spread: np.ndarray
+    mean: NDArray[np.float64]
+    std: NDArray[np.float64]
+    min: NDArray[np.float64]
+    max: NDArray[np.float64]
+    predicted_std: NDArray[np.float64]
+    expected_spread: NDArray[np.float64]
     share: float
 
-    def ratio(self):
+    def ratio(self) -> NDArray[np.float64]:
         """Observed spread over expected spread, shape (n_params,); nan where 0."""
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(self.expected_spread > 0, self.std / self.expected_spread, np.nan)
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class Bootstrap:
     """Percentile bootstrap confidence intervals of the joint offsets.
 
@@ -91,16 +98,16 @@ class Bootstrap:
         Standard deviation of the bootstrap offsets, rad.
     """
 
-    joints: tuple
+    joints: tuple[int, ...]
     resamples: int
     confidence: float
-    low: np.ndarray
-    high: np.ndarray
-    low_counts: np.ndarray
-    high_counts: np.ndarray
-    std: np.ndarray
+    low: NDArray[np.float64]
+    high: NDArray[np.float64]
+    low_counts: NDArray[np.float64]
+    high_counts: NDArray[np.float64]
+    std: NDArray[np.float64]
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         return {
             "resamples": self.resamples,
             "confidence": self.confidence,
@@ -118,13 +125,14 @@ class Bootstrap:
         }
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class SubsetAnalysis:
     """The subset analysis of one pool.
 
     Attributes
     ----------
-    names : list of str
+    parameters : tuple of Parameter
+        The calibration's parameters, shape (n_params,).
     joints : tuple of int
     pool_size : int
         Samples of the pool in use (outliers of the pool's fit excluded).
@@ -135,19 +143,28 @@ class SubsetAnalysis:
     warnings : list of str
     """
 
-    names: list
-    joints: tuple
+    parameters: tuple[Parameter, ...]
+    joints: tuple[int, ...]
     pool_size: int
-    pool_corrections: np.ndarray
-    pool_std: np.ndarray
-    rows: list
+    pool_corrections: NDArray[np.float64]
+    pool_std: NDArray[np.float64]
+    rows: list[SubsetRow]
     bootstrap: Bootstrap | None = None
-    warnings: list = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
-    def row(self, size):
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Parameter names, shape (n_params,)."""
+        return tuple(p.name for p in self.parameters)
+
+    def row(self, size: int) -> SubsetRow:
+        """The row of subsets of `size` samples."""
         return next(r for r in self.rows if r.size == size)
 
-    def joint_spread_by_size(self):
+    def _joint_index(self) -> list[int]:
+        return [p.index for p in self.parameters if p.kind is ParameterKind.JOINT_OFFSET]
+
+    def joint_spread_by_size(self) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
         """What a plot of spread against subset size needs.
 
         Returns
@@ -156,23 +173,25 @@ class SubsetAnalysis:
         std, predicted_std : ndarray, shape (n_sizes, n_joints)
             Of the joint offsets, rad.
         """
-        k = len(self.joints)
-        return (np.array([r.size for r in self.rows]), np.array([r.std[:k] for r in self.rows]).reshape(-1, k),
-                np.array([r.predicted_std[:k] for r in self.rows]).reshape(-1, k))
+        index = self._joint_index()
+        k = len(index)
+        return (np.array([r.size for r in self.rows]), np.array([r.std[index] for r in self.rows]).reshape(-1, k),
+                np.array([r.predicted_std[index] for r in self.rows]).reshape(-1, k))
 
-    def to_dict(self):
-        def per_param(row):
+    def to_dict(self) -> dict[str, Any]:
+        def per_param(row: SubsetRow) -> list[dict[str, Any]]:
             return [
                 {
-                    "name": name,
-                    "mean": float(row.mean[i]),
-                    "std": float(row.std[i]),
-                    "min": float(row.min[i]),
-                    "max": float(row.max[i]),
-                    "predicted_std": float(row.predicted_std[i]),
-                    "expected_spread": float(row.expected_spread[i]),
+                    "name": p.name,
+                    "kind": p.kind.key,
+                    "mean": float(row.mean[p.index]),
+                    "std": float(row.std[p.index]),
+                    "min": float(row.min[p.index]),
+                    "max": float(row.max[p.index]),
+                    "predicted_std": float(row.predicted_std[p.index]),
+                    "expected_spread": float(row.expected_spread[p.index]),
                 }
-                for i, name in enumerate(self.names)
+                for p in self.parameters
             ]
 
         return {
@@ -180,8 +199,9 @@ class SubsetAnalysis:
             "joints": list(self.joints),
             "units": "corrections in rad (joints, phi), m (sensor origin), 1/m (planes)",
             "pool": [
-                {"name": n, "correction": float(self.pool_corrections[i]), "std": float(self.pool_std[i])}
-                for i, n in enumerate(self.names)
+                {"name": p.name, "correction": float(self.pool_corrections[p.index]),
+                 "std": float(self.pool_std[p.index])}
+                for p in self.parameters
             ],
             "sizes": [
                 {"size": r.size, "repeats": r.repeats, "fits": r.fits, "share": r.share, "parameters": per_param(r)}
@@ -191,12 +211,12 @@ class SubsetAnalysis:
             "warnings": list(self.warnings),
         }
 
-    def joint_table_lines(self):
+    def joint_table_lines(self) -> list[str]:
         """The joint offsets' table: one line per size and joint, mrad."""
         lines = [f"{'size':>5}{'joint':>7}{'mean':>10}{'std':>9}{'min':>10}{'max':>10}"
                  f"{'pred. std':>11}{'exp. spread':>13}"]
         for r in self.rows:
-            for i, j in enumerate(self.joints):
+            for i, j in zip(self._joint_index(), self.joints):
                 lines.append(f"{r.size:>5}{'q' + str(j):>7}{r.mean[i] * 1e3:>10.4f}{r.std[i] * 1e3:>9.4f}"
                              f"{r.min[i] * 1e3:>10.4f}{r.max[i] * 1e3:>10.4f}{r.predicted_std[i] * 1e3:>11.4f}"
                              f"{r.expected_spread[i] * 1e3:>13.4f}")
@@ -206,22 +226,22 @@ class SubsetAnalysis:
 class _Pool:
     """The pool's samples in the solver's form, fitted once."""
 
-    def __init__(self, profile, samples, joints, result):
+    def __init__(self, profile: Profile, samples: SampleSet, joints: Sequence[int] | None,
+                 result: CalibrationResult | None) -> None:
         self.result = result if result is not None else calibrate(profile, samples, joints)
         if not self.result.success:
-            raise InputError(f"{samples.path or 'samples'}: the pool's calibration failed ({self.result.reason})")
+            raise FitError(f"{samples.path or 'samples'}: the pool's calibration failed ({self.result.reason})")
         used = self.result.used
         self.model = SystemModel.from_profile(profile, self.result.joints)
         self.actuators = actuators_from_counts(samples.counts[used], profile.zero, profile.gain)
         self.distances = samples.distances[used]
         self.planes = samples.planes[used]
         self.size = int(used.sum())
-        settings = profile.section("calibration")
-        self.options = {"max_iterations": settings["max_iterations"],
-                        "improvement_limit": settings["improvement_limit"], "eliminate_outliers": False}
+        # The subsets keep the pool's outlier decisions.
+        self.options = replace(self.result.options, eliminate_outliers=False)
 
-    def fit(self, index):
-        """Calibration on the pool samples at `index`.
+    def fit(self, index: NDArray[np.intp]) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """Calibration on the pool samples at `index` (n,).
 
         Returns
         -------
@@ -230,12 +250,15 @@ class _Pool:
         """
         r = self.result
         fit = identify(self.model, r.parameters, self.actuators[index], self.distances[index],
-                       self.planes[index], **self.options)
-        return (fit.x - r.initial, fit.std) if fit.success else None
+                       self.planes[index], self.options)
+        return (fit.parameters - r.initial, fit.std) if fit.success else None
 
 
-def subset_analysis(profile, samples, sizes=DEFAULT_SIZES, repeats=DEFAULT_REPEATS, rng=None, joints=None,
-                    bootstrap=0, confidence=0.95, result=None, progress=None):
+def subset_analysis(profile: Profile, samples: SampleSet, sizes: Iterable[int] = DEFAULT_SIZES,
+                    repeats: int = DEFAULT_REPEATS, rng: np.random.Generator | None = None,
+                    joints: Sequence[int] | None = None, bootstrap: int = 0, confidence: float = 0.95,
+                    result: CalibrationResult | None = None,
+                    progress: Callable[[int, int], None] | None = None) -> SubsetAnalysis:
     """Calibrate random subsets of a pool of samples (seed 9.3).
 
     Parameters
@@ -243,7 +266,7 @@ def subset_analysis(profile, samples, sizes=DEFAULT_SIZES, repeats=DEFAULT_REPEA
     profile : Profile
     samples : SampleSet
         The pool.
-    sizes : sequence of int
+    sizes : iterable of int
         Subset sizes.
     repeats : int
         Subsets per size.
@@ -255,18 +278,24 @@ def subset_analysis(profile, samples, sizes=DEFAULT_SIZES, repeats=DEFAULT_REPEA
     confidence : float
         Of the bootstrap intervals.
     result : CalibrationResult, optional
-        The pool's calibration, when already done.
+        The pool's calibration, when already done; the subsets are fitted
+        with its solver options (outlier elimination off).
     progress : callable(done, total), optional
         Called after each calibration (for a progress bar in a worker).
 
     Returns
     -------
     SubsetAnalysis
+
+    Raises
+    ------
+    FitError
+        When the pool's calibration failed, or every bootstrap calibration did.
     """
     rng = np.random.default_rng(0) if rng is None else rng
     pool = _Pool(profile, samples, joints, result)
     r = pool.result
-    n_free = len(r.names) - len(r.unidentifiable)
+    n_free = int(r.free.sum())
     warnings, rows = [], []
     usable = []
     for size in sorted(set(int(s) for s in sizes)):
@@ -279,7 +308,7 @@ def subset_analysis(profile, samples, sizes=DEFAULT_SIZES, repeats=DEFAULT_REPEA
     total = len(usable) * repeats + bootstrap
     done = 0
 
-    def tick():
+    def tick() -> None:
         nonlocal done
         done += 1
         if progress is not None:
@@ -297,41 +326,41 @@ def subset_analysis(profile, samples, sizes=DEFAULT_SIZES, repeats=DEFAULT_REPEA
         for _ in range(repeats):
             fits.append(pool.fit(rng.choice(pool.size, size, replace=False)))
             tick()
-        fits = [f for f in fits if f is not None]
-        good = np.array([f[0] for f in fits]).reshape(-1, len(r.names))
+        good_fits = [f for f in fits if f is not None]
+        good = np.array([f[0] for f in good_fits]).reshape(-1, len(r.names))
         if len(good) < 2:
             warnings.append(f"subset size {size}: fewer than two calibrations succeeded; skipped")
             continue
         if len(good) < repeats:
             warnings.append(f"subset size {size}: {repeats - len(good)} of {repeats} calibrations failed")
-        predicted = np.sqrt(np.mean(np.array([f[1] for f in fits]) ** 2, axis=0))
+        predicted = np.sqrt(np.mean(np.array([f[1] for f in good_fits]) ** 2, axis=0))
         rows.append(SubsetRow(
             size=size, fits=len(good), repeats=repeats, mean=good.mean(axis=0), std=good.std(axis=0, ddof=1),
             min=good.min(axis=0), max=good.max(axis=0), predicted_std=predicted,
             expected_spread=predicted * np.sqrt(1 - share), share=share,
         ))
-    analysis = SubsetAnalysis(
-        names=r.names, joints=tuple(r.joints), pool_size=pool.size, pool_corrections=r.corrections,
+    return SubsetAnalysis(
+        parameters=r.layout.parameters, joints=tuple(r.joints), pool_size=pool.size, pool_corrections=r.corrections,
         pool_std=r.std, rows=rows, warnings=warnings,
+        bootstrap=_bootstrap(profile, pool, bootstrap, confidence, rng, tick) if bootstrap else None,
     )
-    if bootstrap:
-        analysis.bootstrap = _bootstrap(profile, pool, bootstrap, confidence, rng, tick)
-    return analysis
 
 
-def _bootstrap(profile, pool, resamples, confidence, rng, tick):
+def _bootstrap(profile: Profile, pool: _Pool, resamples: int, confidence: float, rng: np.random.Generator,
+               tick: Callable[[], None]) -> Bootstrap:
     """Percentile intervals from fits of the pool resampled with replacement."""
-    n_joints = pool.model.layout.n_joints
+    layout = pool.model.layout
+    offsets_of = layout.mask(ParameterKind.JOINT_OFFSET)
     fits = []
     for _ in range(resamples):
         fits.append(pool.fit(rng.integers(0, pool.size, pool.size)))
         tick()
-    offsets = np.array([f[0][:n_joints] for f in fits if f is not None]).reshape(-1, n_joints)
+    offsets = np.array([f[0][offsets_of] for f in fits if f is not None]).reshape(-1, layout.n_joints)
     if len(offsets) < 2:
-        raise InputError("the bootstrap calibrations failed; check the pool's calibration")
+        raise FitError("the bootstrap calibrations failed; check the pool's calibration")
     tail = (1 - confidence) / 2 * 100
     low, high = np.percentile(offsets, [tail, 100 - tail], axis=0)
-    joints = pool.model.layout.joints
+    joints = layout.joints
     gains = profile.gain[[j - 1 for j in joints]]
     zero = profile.zero[[j - 1 for j in joints]]
     counts = np.sort(np.stack([zero - gains * low, zero - gains * high]), axis=0)

@@ -45,7 +45,7 @@ def main(argv=None):
         return args.run(args)
     except PlanecalError as exc:
         print(f"planecal {args.command}: {exc}", file=sys.stderr)
-        return 2
+        return getattr(exc, "exit_code", 2)
     except KeyboardInterrupt:
         print(f"planecal {args.command}: interrupted", file=sys.stderr)
         return 130

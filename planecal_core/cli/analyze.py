@@ -18,7 +18,7 @@ from ._args import joint_list, number, positive_int
 _nonneg_int = number(int, lambda v: v >= 0, "an integer >= 0")
 
 
-def size_list(text):
+def size_list(text: str) -> tuple[int, ...]:
     """Parse ``30,50,100,150`` into a tuple of positive integers (argparse type)."""
     try:
         sizes = tuple(int(t) for t in text.split(","))
@@ -29,7 +29,8 @@ def size_list(text):
     return sizes
 
 
-def add_parser(sub):
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``analyze`` sub-command to an argparse sub-parsers object."""
     p = sub.add_parser("analyze", help="subset analysis, bootstrap and identifiability of a sample pool")
     p.add_argument("samples", help="sample file (the pool)")
     p.add_argument("--profile", required=True, help="robot and cell profile (TOML)")
@@ -44,7 +45,8 @@ def add_parser(sub):
     p.set_defaults(run=run)
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
+    """Calibrate the pool, analyse it, print the tables or the JSON; the exit status."""
     profile = load_profile(args.profile)
     samples = load_samples(args.samples, profile)
     result = calibrate(profile, samples, joints=args.joints)

@@ -7,6 +7,7 @@ of figure 54, and save the calibrated profile.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,9 @@ from textual.worker import WorkerState
 
 from planecal_core import PlanecalError, calibrate, load_samples, save_profile
 from planecal_core.analysis import write_report
+from planecal_core.calibration import CalibrationResult, solver_options
+from planecal_core.profile import Profile
+from planecal_core.solver import SolverOptions
 
 from .. import plotting
 from ..css import stylesheet
@@ -97,32 +101,30 @@ class OptimizationScreen(Screen):
             self._offered = session.last_samples
             self.query_one("#samples", Input).value = str(session.last_samples)
 
-    def _reset_controls(self):
-        """Fill the controls from the profile's ``[calibration]`` and clear old results."""
+    def _reset_controls(self) -> None:
+        """Fill the controls from the profile's solver options (the solver's without a profile); clear old results."""
         profile = self.app.session.profile
-        defaults = profile.section("calibration") if profile is not None else {}
-        sigma = defaults.get("outlier_sigma", 4.0) if defaults.get("eliminate_outliers", True) else 0
+        options = solver_options(profile) if profile is not None else SolverOptions()
+        sigma = options.outlier_sigma if options.eliminate_outliers else 0
         self.query_one("#outlier_sigma", Input).value = f"{sigma:g}"
-        self.query_one("#improvement_limit", Input).value = f"{defaults.get('improvement_limit', 1e-10):g}"
-        self.query_one("#max_iterations", Input).value = str(defaults.get("max_iterations", 50))
+        self.query_one("#improvement_limit", Input).value = f"{options.improvement_limit:g}"
+        self.query_one("#max_iterations", Input).value = str(options.max_iterations)
         self._show(None)
 
     # -- reading the controls -------------------------------------------------
 
-    def _settings(self):
-        """The solver options from the controls; `FieldError` names a bad one."""
+    def _settings(self, profile: Profile) -> SolverOptions:
+        """The profile's solver options as the controls set them; `FieldError` names a bad control."""
         sigma = read_number(self.query_one("#outlier_sigma", Input), "Outlier threshold",
                             "a number of standard deviations >= 0 (0 = off)", float, lambda v: v >= 0)
         limit = read_number(self.query_one("#improvement_limit", Input), "Improvement limit", "a number >= 0",
                             float, lambda v: v >= 0)
         iterations = read_number(self.query_one("#max_iterations", Input), "Max iterations",
                                  "a positive whole number", int, lambda v: v > 0)
-        return {
-            "outlier_sigma": sigma if sigma > 0 else None,
-            "eliminate_outliers": sigma > 0,
-            "improvement_limit": limit,
-            "max_iterations": iterations,
-        }
+        changes = {"eliminate_outliers": sigma > 0, "improvement_limit": limit, "max_iterations": iterations}
+        if sigma > 0:  # 0 is the control's "off": the threshold itself stays the profile's
+            changes["outlier_sigma"] = sigma
+        return replace(solver_options(profile), **changes)
 
     def _samples_path(self):
         text = self.query_one("#samples", Input).value.strip()
@@ -179,17 +181,17 @@ class OptimizationScreen(Screen):
             return
         try:
             path = self._samples_path()
-            settings = self._settings()
+            options = self._settings(profile)
         except FieldError as exc:
             self._say(str(exc), error=True)
             return
         self._say(f"Optimizing on {path} ...")
         self.query_one("#run", Button).disabled = True
-        self._calibrate(path, profile, settings)
+        self._calibrate(path, profile, options)
 
     @work(thread=True, exclusive=True, group="optimization", exit_on_error=False)
-    def _calibrate(self, path, profile, settings):
-        return calibrate(profile, load_samples(path, profile), **settings)
+    def _calibrate(self, path: Path, profile: Profile, options: SolverOptions) -> CalibrationResult:
+        return calibrate(profile, load_samples(path, profile), options=options)
 
     def on_worker_state_changed(self, event):
         worker = event.worker
