@@ -47,9 +47,14 @@ async def test_subset_analysis_then_report(tmp_path, monkeypatch):
         await type_into(pilot, "r.md")
         await pilot.press("enter")
         await wait_until(pilot, lambda: "Report written" in message(app), "the report")
-    data = json.loads((tmp_path / "r.json").read_text())
-    assert (tmp_path / "r.md").read_text().strip()
-    assert "subsets" in json.dumps(data)
+    # The report carries the analysis just shown, figure for figure.
+    subsets = json.loads((tmp_path / "r.json").read_text())["subsets"]
+    assert [s["size"] for s in subsets["sizes"]] == [20, 40] and subsets["pool_size"] == result.samples_used
+    shown = [[p["std"] for p in s["parameters"] if p["kind"] == "joint_offset"] for s in subsets["sizes"]]
+    np.testing.assert_allclose(shown, std, rtol=1e-12)
+    text = (tmp_path / "r.md").read_text()
+    assert "## Subset analysis (seed 9.3)" in text
+    assert f"| 40 | joint2 | {expected.row(40).mean[0] * 1e3:.4f} | {std[1, 0] * 1e3:.4f} |" in text
 
 
 async def test_analysis_needs_an_optimization_and_good_sizes():
