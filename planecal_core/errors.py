@@ -1,10 +1,20 @@
-"""Errors that reach the user as one line, never as a traceback."""
+"""Errors that reach the user as one line, never as a traceback.
+
+Each type carries the command line's exit status for it in `exit_code`:
+2 for what the user gave (input, a model that cannot be used), 1 for what
+could not be done with it (a device, a plan).
+"""
 
 from __future__ import annotations
+
+from typing import ClassVar
 
 
 class PlanecalError(Exception):
     """Base of every error that the CLI and the TUI show as one line."""
+
+    #: The exit status of ``planecal`` when this error ends a command.
+    exit_code: ClassVar[int] = 2
 
 
 class InputError(PlanecalError):
@@ -14,10 +24,22 @@ class InputError(PlanecalError):
     ``file: key.path: what``.
     """
 
+    exit_code: ClassVar[int] = 2
+
 
 class ModelError(PlanecalError):
     """Parameters that the model cannot use (for example a plane through the origin)."""
 
+    exit_code: ClassVar[int] = 2
+
 
 class DeviceError(PlanecalError):
     """A device that stopped answering, faulted or cannot be reached."""
+
+    exit_code: ClassVar[int] = 1
+
+
+class PlanningError(PlanecalError):
+    """A plan that cannot be made from where the robot is (no pose found, a path that collides)."""
+
+    exit_code: ClassVar[int] = 1
