@@ -117,6 +117,14 @@ def test_closing_the_cell_mid_run_stops_motion_and_ends_the_run(profile, tmp_pat
     hw.close()
     assert run.join(2)
     assert run.snapshot().fault and "closed" in run.snapshot().fault
-    messages = hw.sim.messages
-    assert not hw.motion._thread.is_alive() and hw.sim.messages == messages
+    # The loop has ended, and what the cell received is, message for message,
+    # what the loop reported sending: nothing went out unreported or after it.
+    assert not hw.motion.runner.running
+    received = np.array([d for _, d in hw.sim.command_log])
+    sent = np.array([d for _, _, d in hw.motion.sent])
+    assert hw.sim.messages == hw.motion.cycles == len(received) == len(sent) > 20
+    assert np.array_equal(received, sent)
+    assert np.all(np.abs(np.diff(received, axis=0)) <= 50)
+    # The path was cut short: the cell holds the last delta sent, short of the target.
+    assert np.array_equal(hw.sim.delta, received[-1])
     assert not np.array_equal(hw.sim.delta, plan.targets[0].delta)

@@ -12,7 +12,7 @@ import pytest
 from planecal_core import load_profile, load_samples
 from planecal_core.encoder import counts_from_joints
 from planecal_core.hal import MotionLoop, StepGate, open_cell
-from planecal_core.sampling import calibration_joints, plan_for_cell, run_plan
+from planecal_core.sampling import RunEventKind, calibration_joints, plan_for_cell, run_plan
 from planecal_core.sim import LaserEmulator, RtEmulator, SimCell, SimRobot
 
 PERIOD = 0.002
@@ -46,7 +46,7 @@ def run_until_first_sample(hw, tmp_path, count=4):
     plan = plan_for_cell(hw, "samples", count=count, seed=1)
     run = run_plan(hw, plan, tmp_path / "s.txt")
     event = run.events.get(timeout=10)
-    assert event.kind == "sample"
+    assert event.kind is RunEventKind.SAMPLE
     return run
 
 

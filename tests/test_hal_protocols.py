@@ -1,4 +1,4 @@
-"""The two protocols byte by byte, and the configuration strings."""
+"""The two protocols byte by byte, and the configuration strings (more in test_hal_specs)."""
 
 import struct
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from planecal_core.errors import InputError
-from planecal_core.hal import ProtocolError, parse_laser_spec, parse_robot_spec, rt_protocol, zs_protocol
-from planecal_core.hal.factory import SerialSpec, SimSpec, UdpSpec
+from planecal_core.hal import ProtocolError, SerialSpec, UdpSpec, parse_robot_spec, rt_protocol, zs_protocol
+from planecal_core.sim.backend import SimSpec
 
 
 def test_rt_command_is_deltas_then_negated_deltas_little_endian():
@@ -58,13 +58,13 @@ def test_configuration_strings():
     assert parse_robot_spec("sim:42") == SimSpec(42)
     assert parse_robot_spec("udp://10.0.0.2:6000?local_port=7000") == UdpSpec("10.0.0.2", 6000, 7000)
     assert parse_robot_spec("udp://10.0.0.2") == UdpSpec("10.0.0.2", 5555, 5556)
-    assert parse_laser_spec("/dev/ttyUSB0") == SerialSpec("/dev/ttyUSB0", 115200)
-    assert parse_laser_spec("serial:///dev/pts/3?baud=9600") == SerialSpec("/dev/pts/3", 9600)
+    assert SerialSpec.parse("/dev/ttyUSB0") == SerialSpec("/dev/ttyUSB0", 115200)
+    assert SerialSpec.parse("serial:///dev/pts/3?baud=9600") == SerialSpec("/dev/pts/3", 9600)
     for bad in ("tcp://x", "sim:x", "udp://h:1?foo=2", "udp://h:99999"):
         with pytest.raises(InputError):
             parse_robot_spec(bad)
     with pytest.raises(InputError, match="baud"):
-        parse_laser_spec("serial:///dev/pts/3?baud=fast")
+        SerialSpec.parse("serial:///dev/pts/3?baud=fast")
 
 
 def test_command_round_trip_batch_equals_loop():

@@ -7,6 +7,7 @@ Ctrl-C. The real drivers connect to them as to the real cell.
 
 from __future__ import annotations
 
+import argparse
 import signal
 import threading
 
@@ -16,10 +17,10 @@ from ..profile import load_profile
 from ..sim import LaserEmulator, RtEmulator, SimCell, make_truth
 
 
-def add_parser(sub):
+def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("emulate", help="serve a simulated cell over UDP (rt) and a pty (laser)")
     p.add_argument("devices", nargs="+", choices=("rt", "laser"), help="what to serve: rt, laser or both")
-    p.add_argument("--profile", required=True, help="robot and cell profile (TOML)")
+    p.add_argument("--profile", required=True, help="robot and cell profile (TOML), or a packaged one by name")
     p.add_argument("--seed", type=int, default=0, help="seeds the hidden truth and the noise")
     p.add_argument("--rt-port", type=int, default=5555, help="UDP port of the RT system (0: any free one)")
     p.add_argument("--reply-port", type=int, default=None,
@@ -28,7 +29,7 @@ def add_parser(sub):
     p.set_defaults(run=run)
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile)
     truth = make_truth(profile, args.seed)
     if args.truth:
@@ -36,7 +37,7 @@ def run(args):
     cell = SimCell(profile, truth=truth, seed=args.seed)
     # It stands in for a real-time system: a starved emulator would look like a silent RT system.
     raise_priority()
-    servers = []
+    servers: list[RtEmulator | LaserEmulator] = []
     try:
         if "rt" in args.devices:
             try:
@@ -44,7 +45,7 @@ def run(args):
             except OSError as exc:
                 raise InputError(f"--rt-port {args.rt_port}: cannot listen: {exc.strerror or exc}") from None
             servers.append(rt)
-            print(f"rt: udp://127.0.0.1:{rt.port}", flush=True)
+            print(f"rt: {rt.spec.name}", flush=True)
         if "laser" in args.devices:
             laser = LaserEmulator(cell).start()
             servers.append(laser)

@@ -13,13 +13,15 @@ import math
 import os
 import signal
 import sys
+from collections.abc import Callable
+from pathlib import Path
 
-from ..errors import InputError
-from ..hal import open_cell
+from ..errors import DeviceError, InputError
+from ..hal import CellSpec, connection_settings, open_cell
 from ..hal.rt_protocol import RT_PORT
-from ..profile import load_profile
-from ..samples import load_poses, load_samples
-from ..sampling import measure_distance_bias, parse_planes, plan_for_cell, run_plan
+from ..profile import Profile, load_profile
+from ..samples import PoseSet, load_poses, load_samples
+from ..sampling import Plan, RunSnapshot, SamplingRun, measure_distance_bias, parse_planes, plan_for_cell, run_plan
 from ._args import number, positive_int
 
 SAFETY = ("The robot moves now. The teach pendant's enabling switch is the safety device, not this program: "
@@ -29,7 +31,7 @@ SAFETY = ("The robot moves now. The teach pendant's enabling switch is the safet
 _distance = number(float, lambda v: 0 <= v < math.inf, "a distance in mm (0 for random)")
 
 
-def add_pose_options(p):
+def add_pose_options(p: argparse.ArgumentParser) -> None:
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--count", type=positive_int, help="random poses: samples per plane")
     source.add_argument("--poses", metavar="POSES.txt",
@@ -44,7 +46,7 @@ def add_pose_options(p):
     p.add_argument("--planes", default="all", help="planes visited in turn (of --poses: whose poses): all or e.g. 1,2")
 
 
-def load_pose_option(args, profile, planes):
+def load_pose_option(args: argparse.Namespace, profile: Profile, planes: list[int]) -> PoseSet | None:
     """The `PoseSet` of ``--poses`` (None for random poses), its warnings printed.
 
     Raises
@@ -64,7 +66,7 @@ def load_pose_option(args, profile, planes):
     return poses
 
 
-def report_skipped(plan, poses):
+def report_skipped(plan: Plan, poses: PoseSet | None) -> str:
     """Print each given pose the plan leaves out, naming its file line; returns the summary phrase."""
     if poses is None:
         return f"{plan.rejected} poses rejected by the collision check"
@@ -74,9 +76,9 @@ def report_skipped(plan, poses):
             f"{plan.unreachable} beyond the joint limits)")
 
 
-def add_parser(sub):
+def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sample", help="sample the cell: random or planned poses and their laser readings")
-    p.add_argument("--profile", required=True, help="robot and cell profile (TOML)")
+    p.add_argument("--profile", required=True, help="robot and cell profile (TOML), or a packaged one by name")
     add_pose_options(p)
     p.add_argument("--out", required=True, metavar="FILE", help="sample file (text, or .csv)")
     p.add_argument("--resume", action="store_true",
@@ -93,10 +95,10 @@ def add_parser(sub):
     p.set_defaults(run=run)
 
 
-def progress_printer(label, width=30):
+def progress_printer(label: str, width: int = 30) -> Callable[..., None]:
     """A callable (done, total, extra="") drawing a one-line progress bar on a terminal (stderr)."""
 
-    def show(done, total, extra=""):
+    def show(done: int, total: int, extra: str = "") -> None:
         stream = sys.stderr
         if not stream.isatty():
             return
@@ -107,36 +109,21 @@ def progress_printer(label, width=30):
     return show
 
 
-def _devices(args, profile):
-    conn = profile.section("connection")
-    if args.rt is None:
-        if args.laser or args.local_port is not None or args.baud:
-            raise InputError("--laser, --local-port and --baud need --rt HOST[:PORT]")
-        return f"sim:{args.sim or 0}", None
-    if args.cycle_ms != 10.0:
+def _devices(args: argparse.Namespace, profile: Profile) -> CellSpec:
+    if args.rt is not None and args.cycle_ms != 10.0:
         raise InputError("--cycle-ms: only the simulated cell may run a cycle other than 10 ms")
-    host, _, port = args.rt.partition(":")
-    port = port or str(conn["rt_port"])
-    local = conn["local_port"] if args.local_port is None else args.local_port
-    laser = args.laser or conn["laser_port"]
-    if not laser:
-        raise InputError("--laser: which serial port is the laser on? (or set connection.laser_port in the profile)")
-    baud = args.baud or conn["laser_baud"]
-    if not laser.startswith(("serial://", "sim")) and "://" not in laser:
-        laser = f"serial://{laser}"
-    if laser.startswith("serial://") and "baud=" not in laser:
-        laser += f"{'&' if '?' in laser else '?'}baud={baud}"
-    return f"udp://{host}:{port}?local_port={local}", laser
+    return CellSpec.from_options(rt=args.rt, local_port=args.local_port, laser=args.laser, baud=args.baud,
+                                 connection=connection_settings(profile), sim_seed=args.sim or 0)
 
 
-def _done_before(path, profile):
+def _done_before(path: str | Path, profile: Profile) -> int:
     if not os.path.exists(path) or os.path.getsize(path) == 0:
         return 0
     existing = load_samples(path, profile)
     return len(existing) + existing.bad_reads
 
 
-def _run_with_progress(run, label):
+def _run_with_progress(run: SamplingRun, label: str) -> RunSnapshot:
     show = progress_printer(label)
     while not run.join(0.1):
         s = run.snapshot()
@@ -149,7 +136,7 @@ def _run_with_progress(run, label):
     return s
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile)
     planes = parse_planes(args.planes, len(profile.planes))
     if args.poses is not None and args.seed is not None:
@@ -162,8 +149,8 @@ def run(args):
     if skip >= wanted:
         print(f"{args.out}: already holds {skip} samples; nothing to do", file=sys.stderr)
         return 0
-    robot, laser = _devices(args, profile)
-    cell = open_cell(profile, robot, laser, period=args.cycle_ms / 1e3)
+    spec = _devices(args, profile)
+    cell = open_cell(profile, spec, period=args.cycle_ms / 1e3)
     # SIGTERM ends the run as Ctrl-C does: motion stopped, samples kept.
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     run = None
@@ -173,11 +160,12 @@ def run(args):
         run = run_plan(cell, move)
         s = _run_with_progress(run, "to calibration position")
         if s.fault:
-            raise cell.fault or InputError(s.fault)
+            raise cell.fault or DeviceError(s.fault)
         bias = measure_distance_bias(cell)
         if poses is None:
-            plan = plan_for_cell(cell, "samples", args.count, args.fixed_distance, args.random_orientation, planes,
-                                 args.seed, skip=skip, distance_bias_mm=bias)
+            plan = plan_for_cell(cell, "samples", count=args.count, fixed_distance_mm=args.fixed_distance,
+                                 random_orientation=args.random_orientation, planes=planes, seed=args.seed,
+                                 skip=skip, distance_bias_mm=bias)
         else:
             plan = plan_for_cell(cell, "poses", planes=planes, skip=skip, distance_bias_mm=bias,
                                  poses=(poses.counts, poses.planes))
@@ -188,12 +176,12 @@ def run(args):
         print(f"{len(plan)} poses, {plan.via_points} messages, about {plan.duration_s:.0f} s "
               f"(readings {bias:+.1f} mm off the nominal model at the calibration position)", file=sys.stderr)
         run = run_plan(cell, plan, args.out, resume=args.resume or skip > 0,
-                       comments=[f"planecal sample, profile {profile.path}, robot {robot}"
+                       comments=[f"planecal sample, profile {profile.path}, robot {spec.robot.url()}"
                                  + ("" if poses is None else f", poses {args.poses}")])
         s = _run_with_progress(run, "sampling")
         print(f"{s.samples} samples and {s.bad_reads} bad reads written to {args.out}; {skipped}", file=sys.stderr)
         if s.fault:
-            raise cell.fault or InputError(s.fault)
+            raise cell.fault or DeviceError(s.fault)
         return 0
     except KeyboardInterrupt:
         if run is not None:

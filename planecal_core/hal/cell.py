@@ -4,15 +4,30 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
+from enum import StrEnum
+from types import TracebackType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..encoder import joints_from_counts
-from ..errors import DeviceError, InputError
-from .factory import SimSpec, open_laser, open_robot, parse_laser_spec, parse_robot_spec
-from .motion_process import ProcessMotionLoop
+from ..errors import DeviceError
+from .drivers import Laser, Robot
+from .factory import CellSpec
 from .faults import CellClosed
-from .motion import CYCLE, REPLY_TIMEOUT, MotionLoop
+from .motion import CYCLE, REPLY_TIMEOUT, Motion
+
+if TYPE_CHECKING:
+    from ..profile import Profile
+
+
+class ConnectionState(StrEnum):
+    """How the cell's devices are."""
+
+    CONNECTED = "connected"
+    FAULT = "fault"
+    CLOSED = "closed"
 
 
 @dataclass(frozen=True)
@@ -29,18 +44,17 @@ class CellStatus:
         Joint angles of `current` under the profile's encoder model, rad.
     laser_mm : float or None
         The last laser reading, None when out of range or not read yet.
-    connection : str
-        ``"connected"``, ``"fault"`` or ``"closed"``.
+    connection : ConnectionState
     fault : str or None
     moving : bool
     """
 
-    reference: np.ndarray | None
-    current: np.ndarray | None
-    delta: np.ndarray
-    joints: np.ndarray | None
+    reference: NDArray[np.int64] | None
+    current: NDArray[np.int64] | None
+    delta: NDArray[np.int64]
+    joints: NDArray[np.float64] | None
     laser_mm: float | None
-    connection: str
+    connection: ConnectionState
     fault: str | None
     moving: bool
 
@@ -51,34 +65,34 @@ class Cell:
     Attributes
     ----------
     profile : Profile
-    robot
+    robot : Robot or None
         The simulated robot, or None: the real RT system's driver lives in
         the motion loop's own process.
-    laser
+    laser : Laser
         The laser driver (real or simulated).
-    motion : MotionLoop or ProcessMotionLoop
+    motion : Motion
         Running from the moment the cell opens, sending the held delta.
-    sim : SimCell or None
-        The simulated cell, when there is one.
+    sim : object or None
+        The simulated cell behind the devices, when there is one.
     """
 
-    def __init__(self, profile, robot, laser, motion, sim=None):
+    def __init__(self, profile: Profile, robot: Robot | None, laser: Laser, motion: Motion, sim: Any = None) -> None:
         self.profile = profile
         self.robot = robot
         self.laser = laser
         self.motion = motion
         self.sim = sim
-        self.laser_mm = None
-        self.laser_fault = None
+        self.laser_mm: float | None = None
+        self.laser_fault: DeviceError | None = None
         self.closed = False
         self._lock = threading.Lock()
 
     @property
-    def fault(self):
-        """The first device fault (a DeviceError) or None."""
+    def fault(self) -> DeviceError | None:
+        """The first device fault or None."""
         return self.motion.fault or self.laser_fault
 
-    def read_laser(self):
+    def read_laser(self) -> float | None:
         """One laser reading (the settings' laser read test), mm or None.
 
         A laser that does not answer stops the motion and latches the fault.
@@ -98,7 +112,7 @@ class Cell:
         self.laser_mm = value
         return value
 
-    def status(self):
+    def status(self) -> CellStatus:
         """The current `CellStatus`."""
         st = self.motion.status
         joints = None
@@ -106,18 +120,22 @@ class Cell:
             p = self.profile
             joints = joints_from_counts(st.current, p.zero, p.gain, p.coupling)
         fault = self.fault
+        if self.closed:
+            connection = ConnectionState.CLOSED
+        else:
+            connection = ConnectionState.FAULT if fault else ConnectionState.CONNECTED
         return CellStatus(
             reference=None if st is None else st.reference,
             current=None if st is None else st.current,
             delta=self.motion.delta.copy(),
             joints=joints,
             laser_mm=self.laser_mm,
-            connection="closed" if self.closed else ("fault" if fault else "connected"),
+            connection=connection,
             fault=None if fault is None else str(fault),
             moving=self.motion.moving,
         )
 
-    def close(self):
+    def close(self) -> None:
         """Stop the motion, then close both devices. Safe to call twice."""
         with self._lock:
             if self.closed:
@@ -131,33 +149,34 @@ class Cell:
             self.robot.close()
         self.laser.close()
 
-    def __enter__(self):
+    def __enter__(self) -> Cell:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
+                 traceback: TracebackType | None) -> None:
         self.close()
 
 
-def open_cell(profile, robot="sim", laser=None, period=CYCLE, reply_timeout=REPLY_TIMEOUT, truth=None,
-              sim_options=None):
-    """Open a cell from configuration strings and start its motion loop.
+def open_cell(profile: Profile, robot: str | CellSpec = "sim", laser: str | None = None, period: float = CYCLE,
+              reply_timeout: float = REPLY_TIMEOUT, **backend_options: Any) -> Cell:
+    """Open a cell from configuration strings (or a `CellSpec`) and start its motion loop.
 
     Parameters
     ----------
     profile : Profile
-    robot : str
-        ``sim``, ``sim:SEED`` or ``udp://HOST:PORT?local_port=P`` (see `factory`).
+    robot : str or CellSpec
+        ``sim``, ``sim:SEED`` or ``udp://HOST:PORT?local_port=P`` (see
+        `factory`); or the whole cell as a `CellSpec` (then no `laser`).
     laser : str, optional
-        ``sim`` (the default with a simulated robot), a serial device or
-        ``serial:///dev/...?baud=B``.
+        The simulated robot's own laser by default; for the RT system a
+        serial device or ``serial:///dev/...?baud=B``.
     period : float
         The motion loop's cycle, s (10 ms; shorter only against a simulation).
     reply_timeout : float
         s of RT silence that stop the motion.
-    truth : CellTruth, optional
-        For a simulated cell: its hidden truth (default drawn from the seed).
-    sim_options : dict, optional
-        More `SimCell` arguments (servo lag, noise, start counts).
+    **backend_options
+        For the robot's backend: the simulated cell takes ``truth`` (its
+        hidden truth) and `SimCell`'s keywords (servo lag, noise, start counts).
 
     Returns
     -------
@@ -166,32 +185,22 @@ def open_cell(profile, robot="sim", laser=None, period=CYCLE, reply_timeout=REPL
     Raises
     ------
     InputError
-        A configuration string that cannot be used.
+        A configuration that cannot be used.
     DeviceError
         A device that cannot be opened or does not answer.
     """
-    from ..sim.cell import SimCell
-
-    robot_spec = parse_robot_spec(robot)
-    is_sim = isinstance(robot_spec, SimSpec)
-    laser_spec = parse_laser_spec(laser if laser is not None else ("sim" if is_sim else ""))
-    if is_sim != isinstance(laser_spec, SimSpec):
-        raise InputError(f"robot {robot!r} with laser {laser!r}: the simulated robot and laser come together")
-    sim = SimCell(profile, truth=truth, seed=robot_spec.seed, **(sim_options or {})) if is_sim else None
-    laser_dev = open_laser(laser_spec, sim)
-    robot_dev = None
+    if isinstance(robot, CellSpec):
+        if laser is not None:
+            raise TypeError("open_cell: a CellSpec already names the laser")
+        spec = robot
+    else:
+        spec = CellSpec.parse(robot, laser)
+    devices = spec.backend.open(profile, spec, period, reply_timeout, **backend_options)
     try:
-        if is_sim:
-            robot_dev = open_robot(robot_spec, sim)
-            motion = MotionLoop(robot_dev, period=period, reply_timeout=reply_timeout)
-        else:
-            # The real RT system gets a process of its own: its deadlines must not
-            # wait for the interpreter lock of the UI or a fit.
-            motion = ProcessMotionLoop(robot_spec, period=period, reply_timeout=reply_timeout)
-        motion.start(timeout=max(1.0, 10 * reply_timeout))
+        devices.motion.start(timeout=max(1.0, 10 * reply_timeout))
     except Exception:
-        if robot_dev is not None:
-            robot_dev.close()
-        laser_dev.close()
+        if devices.robot is not None:
+            devices.robot.close()
+        devices.laser.close()
         raise
-    return Cell(profile, robot_dev, laser_dev, motion, sim)
+    return Cell(profile, devices.robot, devices.laser, devices.motion, devices.simulation)

@@ -1,6 +1,7 @@
 """The real devices: the RT system over UDP and the Omron ZS over a serial port.
 
-Both follow the device interface that the simulated devices also follow:
+Both follow the device interface (`Robot`, `Laser`) that the simulated
+devices also follow:
 
 * robot: ``send(delta)`` one command message; ``receive(timeout)`` the next
   `RobotStatus` or None; ``close()``;
@@ -13,11 +14,15 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from . import rt_protocol, zs_protocol
 from .faults import LaserSilent, ProtocolError
+from .specs import SerialSpec, UdpSpec
+from .transports import SerialTransport, UdpTransport
 
 
 @dataclass(frozen=True)
@@ -34,33 +39,80 @@ class RobotStatus:
         ``time.monotonic()`` when it arrived, s.
     """
 
-    reference: np.ndarray
-    current: np.ndarray
+    reference: NDArray[np.int64]
+    current: NDArray[np.int64]
     time: float
+
+
+class Robot(Protocol):
+    """What the motion loop drives: the RT system, or a simulated robot.
+
+    Attributes
+    ----------
+    name : str
+        How messages name it.
+    is_loopback : bool
+        On this machine (an emulator or a simulation): cycles under 10 ms allowed.
+    """
+
+    name: str
+
+    @property
+    def is_loopback(self) -> bool: ...
+
+    def send(self, delta: NDArray[np.int64]) -> None:
+        """One command message: `delta`, shape (6,), counts added to the reference."""
+
+    def receive(self, timeout: float) -> RobotStatus | None:
+        """The next answer, or None when none comes within `timeout` s."""
+
+    def close(self) -> None: ...
+
+
+class Laser(Protocol):
+    """What the sampling reads: the ZS controller, or a simulated laser."""
+
+    name: str
+
+    def read(self) -> float | None:
+        """One distance, mm, or None when out of range; `LaserSilent` when it does not answer."""
+
+    def close(self) -> None: ...
 
 
 class RtRobot:
     """The RT system of seed appendix C over a `UdpTransport`."""
 
-    def __init__(self, transport):
+    def __init__(self, transport: UdpTransport) -> None:
         self.transport = transport
         self.name = f"udp://{transport.remote[0]}:{transport.remote[1]}"
 
+    @classmethod
+    def open(cls, spec: UdpSpec) -> RtRobot:
+        """The RT system `spec` names, its socket bound to the spec's local port.
+
+        Raises
+        ------
+        DeviceError
+            The host cannot be resolved or the local port is taken.
+        """
+        return cls(UdpTransport(spec.host, spec.port, spec.local_port))
+
     @property
-    def is_loopback(self):
+    def is_loopback(self) -> bool:
         return self.transport.is_loopback
 
-    def send(self, delta):
+    def send(self, delta: NDArray[np.int64]) -> None:
         self.transport.send(rt_protocol.encode_command(delta))
 
-    def receive(self, timeout):
+    def receive(self, timeout: float) -> RobotStatus | None:
         data = self.transport.receive(timeout)
         if data is None:
             return None
         reference, current = rt_protocol.decode_status(data)
         return RobotStatus(reference, current, time.monotonic())
 
-    def close(self):
+    def close(self) -> None:
         self.transport.close()
 
 
@@ -73,12 +125,23 @@ class ZsLaser:
         Its read timeout is how long a silent controller is waited for.
     """
 
-    def __init__(self, transport):
+    def __init__(self, transport: SerialTransport) -> None:
         self.transport = transport
         self.name = transport.url
         self._lock = threading.Lock()
 
-    def read(self):
+    @classmethod
+    def open(cls, spec: SerialSpec) -> ZsLaser:
+        """The controller on the port `spec` names.
+
+        Raises
+        ------
+        DeviceError
+            The port cannot be opened.
+        """
+        return cls(SerialTransport(spec.device, spec.baud, spec.timeout))
+
+    def read(self) -> float | None:
         """One measurement, mm, or None when out of range.
 
         Raises
@@ -98,5 +161,5 @@ class ZsLaser:
             raise ProtocolError(f"laser {self.name}: incomplete answer {frame!r}")
         return zs_protocol.decode_reading(frame)
 
-    def close(self):
+    def close(self) -> None:
         self.transport.close()

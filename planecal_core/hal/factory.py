@@ -1,133 +1,300 @@
-"""Devices from configuration strings, as pyserial's URL handlers do.
+"""Devices from configuration: one backend per robot scheme, as pyserial's URL handlers and pyvisa's backends.
 
-Robot::
+A robot string names its backend by its scheme, what comes before its first
+``:``::
 
-    sim | sim:SEED                       the simulated cell (one per seed)
-    udp://HOST[:PORT][?local_port=P]     the RT system (PORT 5555, P 5556)
+    udp://HOST[:PORT][?local_port=P]     the RT system (built in)
+    sim | sim:SEED                       the simulated cell (planecal_core.sim, a plug-in)
 
-Laser::
+A backend for another scheme plugs in through the entry-point group
+``planecal.devices``, named by its scheme, without this package knowing it::
 
-    sim                                  the simulated cell's laser
-    /dev/ttyUSB0 | COM3                  a serial port, 115200 8N1
-    serial:///dev/pts/3?baud=115200      the same with options (baud, timeout_ms)
-    loop:// | socket://HOST:PORT | ...   any other pyserial URL
+    [project.entry-points."planecal.devices"]
+    sim = "planecal_core.sim.backend:SimBackend"
+
+The laser is a serial port (`SerialSpec`), or the robot backend's own laser
+when it has one (the simulated cell's, ``sim``). A `CellSpec` holds both and
+refuses a robot and a laser that do not go together.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from urllib.parse import parse_qs, urlsplit
+from importlib.metadata import entry_points
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 from ..errors import InputError
+from .drivers import Laser, Robot, ZsLaser
+from .motion import MotionController
+from .motion_process import ProcessMotionLoop
 from .rt_protocol import PC_PORT, RT_PORT
+from .specs import DEFAULT_BAUD, LASER_FORMS, SerialSpec, UdpSpec
 
-DEFAULT_BAUD = 115200
-LASER_TIMEOUT = 0.1
+if TYPE_CHECKING:
+    from ..profile import Profile
+
+#: The entry-point group of device backends: name the scheme, value the backend class.
+DEVICE_GROUP = "planecal.devices"
+#: The scheme of the simulated cell (a backend of that group).
+SIMULATED = "sim"
+
+
+class RobotSpec(Protocol):
+    """A parsed robot string: `UdpSpec`, or a plug-in backend's spec (the simulated cell's `SimSpec`)."""
+
+    scheme: ClassVar[str]
+
+    def url(self) -> str:
+        """The string that parses back to this spec."""
+
+    @property
+    def name(self) -> str:
+        """How messages name the robot."""
 
 
 @dataclass(frozen=True)
-class SimSpec:
-    seed: int | None = None
+class Devices:
+    """What a backend opened for a cell; the motion loop is made, not started.
+
+    Attributes
+    ----------
+    robot : Robot or None
+        The robot driver when it lives in this process (None: in the motion loop's own process).
+    laser : Laser
+    motion : MotionController
+    simulation : object or None
+        The simulated cell behind the devices, when there is one (tests and demos inject faults through it).
+    """
+
+    robot: Robot | None
+    laser: Laser
+    motion: MotionController
+    simulation: Any = None
+
+
+class DeviceBackend(Protocol):
+    """Opens the devices of one robot scheme.
+
+    Attributes
+    ----------
+    scheme : str
+    forms : tuple of str
+        The strings it reads, for the messages that refuse one.
+    title : str
+        What it opens, for messages ("the RT system", "the simulated cell").
+    own_laser : bool
+        It brings its own laser (the laser string is its scheme, or none);
+        otherwise the laser is a serial port.
+    """
+
+    scheme: ClassVar[str]
+    forms: ClassVar[tuple[str, ...]]
+    title: ClassVar[str]
+    own_laser: ClassVar[bool]
+
+    def parse(self, text: str) -> RobotSpec:
+        """The spec of a robot string of this scheme; `InputError` naming what is wrong."""
+
+    def open(self, profile: Profile, spec: CellSpec, period: float, reply_timeout: float,
+             **options: Any) -> Devices:
+        """Open the devices `spec` names for `profile`; the motion loop at `period` s, not started."""
+
+
+class RtBackend:
+    """The real cell: the RT system over UDP, its loop in a process of its own, the ZS laser on a serial port."""
+
+    scheme: ClassVar[str] = UdpSpec.scheme
+    forms: ClassVar[tuple[str, ...]] = UdpSpec.forms
+    title: ClassVar[str] = "the RT system"
+    own_laser: ClassVar[bool] = False
+
+    def parse(self, text: str) -> UdpSpec:
+        return UdpSpec.parse(text)
+
+    def open(self, profile: Profile, spec: CellSpec, period: float, reply_timeout: float,
+             **options: Any) -> Devices:
+        if not isinstance(spec.robot, UdpSpec) or spec.laser is None:
+            raise TypeError(f"{self.title}: expected a UdpSpec and a SerialSpec, got {spec!r}")
+        if options:
+            raise TypeError(f"{self.title}: takes no options, got {', '.join(sorted(options))}")
+        laser = ZsLaser.open(spec.laser)
+        try:
+            # The real RT system gets a process of its own: its deadlines must not
+            # wait for the interpreter lock of the UI or a fit.
+            motion = ProcessMotionLoop(spec.robot, period=period, reply_timeout=reply_timeout)
+        except Exception:
+            laser.close()
+            raise
+        return Devices(None, laser, motion)
+
+
+BUILT_IN: dict[str, DeviceBackend] = {RtBackend.scheme: RtBackend()}
+#: Installed backends loaded so far, by scheme.
+_installed: dict[str, DeviceBackend] = {}
+
+
+def device_backend(scheme: str) -> DeviceBackend | None:
+    """The backend of `scheme`: built in, or installed in `DEVICE_GROUP`; None when there is none."""
+    if scheme in BUILT_IN:
+        return BUILT_IN[scheme]
+    if scheme not in _installed:
+        found = list(entry_points(group=DEVICE_GROUP, name=scheme))
+        if not found:
+            return None
+        _installed[scheme] = found[0].load()()
+    return _installed[scheme]
+
+
+def device_backends() -> dict[str, DeviceBackend]:
+    """Every backend there is, by scheme: the built-in ones, then the installed ones."""
+    for point in entry_points(group=DEVICE_GROUP):
+        if point.name not in BUILT_IN:
+            device_backend(point.name)
+    return {**BUILT_IN, **_installed}
+
+
+def scheme_of(text: str) -> str:
+    """The scheme of a device string: what comes before its first ``:`` (all of it when there is none)."""
+    return text.strip().partition(":")[0]
+
+
+def parse_robot_spec(text: str) -> RobotSpec:
+    """The spec of a robot string, by its scheme's backend.
+
+    Raises
+    ------
+    InputError
+        No backend for the scheme (naming the strings there are), or the backend refuses the string.
+    """
+    backend = device_backend(scheme_of(text))
+    if backend is None:
+        forms = [f"'{form}'" for b in device_backends().values() for form in b.forms]
+        raise InputError(f"robot {text.strip()!r}: expected {', '.join(forms[:-1])} or {forms[-1]}")
+    return backend.parse(text)
+
+
+class ConnectionSettings(Protocol):
+    """Where the real cell is by default: the profile's ``[connection]`` section."""
+
+    rt_host: str
+    rt_port: int
+    local_port: int
+    laser_port: str
+    laser_baud: int
 
 
 @dataclass(frozen=True)
-class UdpSpec:
-    host: str
-    port: int = RT_PORT
+class ConnectionDefaults:
+    """`ConnectionSettings` without a profile: the RT system's and the ZS's factory settings."""
+
+    rt_host: str = ""
+    rt_port: int = RT_PORT
     local_port: int = PC_PORT
+    laser_port: str = ""
+    laser_baud: int = DEFAULT_BAUD
+
+
+def connection_settings(profile: Profile) -> ConnectionSettings:
+    """The profile's ``[connection]`` section (the one place that reads it for the device specs)."""
+    return ConnectionDefaults(**profile.section("connection"))
 
 
 @dataclass(frozen=True)
-class SerialSpec:
-    url: str
-    baud: int = DEFAULT_BAUD
-    timeout: float = LASER_TIMEOUT
+class CellSpec:
+    """The robot and the laser of one cell.
+
+    Attributes
+    ----------
+    robot : RobotSpec
+    laser : SerialSpec or None
+        The laser's port; None for the robot backend's own laser.
+
+    Raises
+    ------
+    InputError
+        A robot of no known backend, or a laser that does not go with it.
+    """
+
+    robot: RobotSpec
+    laser: SerialSpec | None = None
+
+    def __post_init__(self) -> None:
+        backend = self.backend
+        if backend.own_laser and self.laser is not None:
+            raise InputError(f"robot {self.robot.url()!r} with laser {self.laser.url()!r}: {backend.title}'s "
+                             "robot and laser come together")
+        if not backend.own_laser and self.laser is None:
+            raise InputError(f"laser: expected {LASER_FORMS}")
+
+    @property
+    def backend(self) -> DeviceBackend:
+        """The backend that opens this cell."""
+        backend = device_backend(self.robot.scheme)
+        if backend is None:
+            raise InputError(f"robot {self.robot.url()!r}: no device backend for {self.robot.scheme!r}")
+        return backend
+
+    @classmethod
+    def parse(cls, robot: str, laser: str | None = None) -> CellSpec:
+        """The cell of a robot string and a laser string (None, or a backend's scheme: its own laser).
+
+        Raises
+        ------
+        InputError
+        """
+        robot_spec = parse_robot_spec(robot)
+        if laser is None:
+            return cls(robot_spec)
+        backend = device_backend(scheme_of(laser))
+        if backend is not None and backend.own_laser:
+            if backend.scheme != robot_spec.scheme:
+                raise InputError(f"robot {robot!r} with laser {laser!r}: {backend.title}'s robot and laser come "
+                                 "together")
+            return cls(robot_spec)
+        return cls(robot_spec, SerialSpec.parse(laser))
+
+    @classmethod
+    def from_options(cls, rt: str | None = None, local_port: int | None = None, laser: str | None = None,
+                     baud: int | None = None, connection: ConnectionSettings = ConnectionDefaults(),
+                     sim_seed: int | None = None) -> CellSpec:
+        """The cell of the command line's options: the simulated cell without `rt`, else the real one.
+
+        Parameters
+        ----------
+        rt : str, optional
+            ``HOST[:PORT]`` of the RT system (``--rt``); None for the simulated cell.
+        local_port : int, optional
+            The PC's port for the RT system's answers (``--local-port``).
+        laser : str, optional
+            The laser's port or pyserial URL (``--laser``).
+        baud : int, optional
+            The laser's baud rate (``--baud``), for a port that names none.
+        connection : ConnectionSettings
+            What the options leave out (the profile's ``[connection]``).
+        sim_seed : int, optional
+            The simulated cell's seed (None: unseeded).
+
+        Raises
+        ------
+        InputError
+            Options of the real cell without `rt`, no laser for the real cell, or a string that does not parse.
+        """
+        if rt is None:
+            given = [name for name, value in (("--laser", laser), ("--local-port", local_port), ("--baud", baud))
+                     if value is not None]
+            if given:
+                raise InputError(f"{', '.join(given)}: only with --rt HOST[:PORT] (the simulated cell has its own "
+                                 "laser)")
+            return cls.parse(SIMULATED if sim_seed is None else f"{SIMULATED}:{sim_seed}")
+        robot = UdpSpec.from_address(rt, connection.rt_port,
+                                     connection.local_port if local_port is None else local_port)
+        port = laser or connection.laser_port
+        if not port:
+            raise InputError("--laser: which serial port is the laser on? (or set connection.laser_port in the "
+                             "profile)")
+        return cls(robot, SerialSpec.parse(port, connection.laser_baud if baud is None else baud))
 
 
-def _int_option(text, what, spec, low=0, high=65535):
-    try:
-        value = int(text)
-    except ValueError:
-        value = None
-    if value is None or not low <= value <= high:
-        raise InputError(f"{spec!r}: {what}: expected an integer from {low} to {high}, got {text!r}")
-    return value
-
-
-def _sim(spec, device):
-    if spec == "sim":
-        return SimSpec()
-    if spec.startswith("sim:"):
-        return SimSpec(_int_option(spec[4:], f"{device} seed", spec, 0, 2**32 - 1))
-    return None
-
-
-def _options(query, allowed, spec):
-    options = {k: v[-1] for k, v in parse_qs(query, keep_blank_values=True).items()}
-    unknown = sorted(set(options) - set(allowed))
-    if unknown:
-        raise InputError(f"{spec!r}: unknown option {unknown[0]!r} (expected {', '.join(allowed)})")
-    return options
-
-
-def parse_robot_spec(spec):
-    """`SimSpec` or `UdpSpec` of a robot configuration string."""
-    spec = spec.strip()
-    sim = _sim(spec, "robot")
-    if sim is not None:
-        return sim
-    if not spec.startswith("udp://"):
-        raise InputError(f"robot {spec!r}: expected 'sim', 'sim:SEED' or 'udp://HOST:PORT?local_port=P'")
-    parts = urlsplit(spec)
-    if not parts.hostname:
-        raise InputError(f"robot {spec!r}: no host")
-    try:
-        port = parts.port or RT_PORT
-    except ValueError:
-        raise InputError(f"robot {spec!r}: port: expected an integer from 1 to 65535") from None
-    options = _options(parts.query, ("local_port",), spec)
-    local = _int_option(options["local_port"], "local_port", spec) if "local_port" in options else PC_PORT
-    return UdpSpec(parts.hostname, port, local)
-
-
-def parse_laser_spec(spec):
-    """`SimSpec` or `SerialSpec` of a laser configuration string."""
-    spec = spec.strip()
-    sim = _sim(spec, "laser")
-    if sim is not None:
-        return sim
-    if not spec:
-        raise InputError("laser: expected 'sim', a serial device such as /dev/ttyUSB0, or serial:///dev/...?baud=B")
-    if spec.startswith("serial://"):
-        parts = urlsplit(spec)
-        options = _options(parts.query, ("baud", "timeout_ms"), spec)
-        baud = _int_option(options.get("baud", str(DEFAULT_BAUD)), "baud", spec, 50, 4_000_000)
-        timeout = _int_option(options.get("timeout_ms", "100"), "timeout_ms", spec, 1, 60_000) / 1e3
-        if not parts.path:
-            raise InputError(f"laser {spec!r}: no device path")
-        return SerialSpec(parts.path, baud, timeout)
-    return SerialSpec(spec)
-
-
-def open_robot(spec, sim_cell=None):
-    """A robot driver for a configuration string (`SimRobot` needs `sim_cell`)."""
-    from ..sim.devices import SimRobot
-    from .drivers import RtRobot
-    from .transports import UdpTransport
-
-    parsed = parse_robot_spec(spec) if isinstance(spec, str) else spec
-    if isinstance(parsed, SimSpec):
-        return SimRobot(sim_cell)
-    return RtRobot(UdpTransport(parsed.host, parsed.port, parsed.local_port))
-
-
-def open_laser(spec, sim_cell=None):
-    """A laser driver for a configuration string (`SimLaser` needs `sim_cell`)."""
-    from ..sim.devices import SimLaser
-    from .drivers import ZsLaser
-    from .transports import SerialTransport
-
-    parsed = parse_laser_spec(spec) if isinstance(spec, str) else spec
-    if isinstance(parsed, SimSpec):
-        return SimLaser(sim_cell)
-    return ZsLaser(SerialTransport(parsed.url, parsed.baud, parsed.timeout))
+__all__ = ["BUILT_IN", "DEVICE_GROUP", "SIMULATED", "CellSpec", "ConnectionDefaults", "ConnectionSettings",
+           "DeviceBackend", "Devices", "RobotSpec", "RtBackend", "SerialSpec", "UdpSpec", "connection_settings",
+           "device_backend", "device_backends", "parse_robot_spec", "scheme_of"]

@@ -22,6 +22,7 @@ from __future__ import annotations
 import struct
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .faults import ProtocolError
 
@@ -40,7 +41,7 @@ _STATUS = struct.Struct("<12I")
 _INT32 = (-(2**31), 2**31 - 1)
 
 
-def encode_command(deltas):
+def encode_command(deltas: ArrayLike) -> bytes:
     """The 48-byte message commanding `deltas`.
 
     Parameters
@@ -58,7 +59,7 @@ def encode_command(deltas):
     return _COMMAND.pack(*values, *(-v for v in values))
 
 
-def decode_command(data):
+def decode_command(data: bytes) -> NDArray[np.int64]:
     """Deltas of a command message; the negated half must match.
 
     Parameters
@@ -79,7 +80,7 @@ def decode_command(data):
     return np.array(deltas, dtype=np.int64)
 
 
-def encode_status(reference, current):
+def encode_status(reference: ArrayLike, current: ArrayLike) -> bytes:
     """The 48-byte answer of the RT system.
 
     Parameters
@@ -97,7 +98,7 @@ def encode_status(reference, current):
     return _STATUS.pack(*values)
 
 
-def decode_status(data):
+def decode_status(data: bytes) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Reference and current counts of an answer.
 
     Parameters

@@ -8,12 +8,29 @@
 
 from __future__ import annotations
 
+import ipaddress
 import select
 import socket
 
 import serial
 
 from ..errors import DeviceError
+
+
+def is_loopback_host(host: str) -> bool:
+    """True for a host on this machine: ``localhost`` or a loopback address.
+
+    The one rule for "the peer is an emulator on this machine", under which
+    a motion loop may run cycles shorter than the RT system's 10 ms. A name
+    other than ``localhost`` is not resolved (no DNS in the way) and counts
+    as remote.
+    """
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 
 
 class UdpTransport:
@@ -31,7 +48,7 @@ class UdpTransport:
         Address to bind; "" for every interface.
     """
 
-    def __init__(self, host, port, local_port=0, local_host=""):
+    def __init__(self, host: str, port: int, local_port: int = 0, local_host: str = "") -> None:
         try:
             infos = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
         except OSError as exc:
@@ -46,21 +63,23 @@ class UdpTransport:
         self.sock.setblocking(False)
 
     @property
-    def local_port(self):
+    def local_port(self) -> int:
+        """The port this socket receives on."""
         return self.sock.getsockname()[1]
 
     @property
-    def is_loopback(self):
-        return self.remote[0].startswith("127.")
+    def is_loopback(self) -> bool:
+        """The peer's resolved address is on this machine (`is_loopback_host`)."""
+        return is_loopback_host(self.remote[0])
 
-    def send(self, data):
+    def send(self, data: bytes) -> None:
         try:
             self.sock.sendto(data, self.remote)
         except OSError as exc:
             # A refused port (ICMP) or a downed interface: the RT system is gone.
             raise DeviceError(f"udp://{self.remote[0]}:{self.remote[1]}: cannot send: {exc.strerror or exc}") from None
 
-    def receive(self, timeout):
+    def receive(self, timeout: float) -> bytes | None:
         """One datagram from the peer, or None when none arrives within `timeout` s."""
         while True:
             try:
@@ -75,7 +94,7 @@ class UdpTransport:
             if sender[0] == self.remote[0]:
                 return data
 
-    def close(self):
+    def close(self) -> None:
         self.sock.close()
 
 
@@ -91,7 +110,8 @@ class SerialTransport:
         Read timeout, s.
     """
 
-    def __init__(self, url, baudrate=115200, timeout=0.1, bytesize=8, parity="N", stopbits=1):
+    def __init__(self, url: str, baudrate: int = 115200, timeout: float = 0.1, bytesize: int = 8, parity: str = "N",
+                 stopbits: int = 1) -> None:
         self.url = url
         try:
             self.port = serial.serial_for_url(url, baudrate=baudrate, bytesize=bytesize, parity=parity,
@@ -99,24 +119,24 @@ class SerialTransport:
         except (serial.SerialException, ValueError) as exc:
             raise DeviceError(f"{url}: cannot open serial port: {exc}") from None
 
-    def write(self, data):
+    def write(self, data: bytes) -> None:
         try:
             self.port.write(data)
         except serial.SerialException as exc:
             raise DeviceError(f"{self.url}: cannot write: {exc}") from None
 
-    def read_until(self, terminator, size):
+    def read_until(self, terminator: bytes, size: int) -> bytes:
         """Bytes up to and including `terminator`, at most `size`; fewer on timeout."""
         try:
             return self.port.read_until(terminator, size)
         except serial.SerialException as exc:
             raise DeviceError(f"{self.url}: cannot read: {exc}") from None
 
-    def discard_input(self):
+    def discard_input(self) -> None:
         try:
             self.port.reset_input_buffer()
         except serial.SerialException as exc:
             raise DeviceError(f"{self.url}: {exc}") from None
 
-    def close(self):
+    def close(self) -> None:
         self.port.close()

@@ -20,12 +20,12 @@ OFFSET_MM = 80.0
 _OUT_OF_RANGE_VALUE = -round(OFFSET_MM / SCALE_MM)
 
 
-def encode_request():
+def encode_request() -> bytes:
     """The measurement request, ``M\\r``."""
     return REQUEST
 
 
-def encode_reading(distance_mm):
+def encode_reading(distance_mm: float | None) -> bytes:
     """The 12-byte answer for a distance.
 
     Parameters
@@ -43,7 +43,7 @@ def encode_reading(distance_mm):
     return f"{value:+011d}".encode("ascii") + TERMINATOR
 
 
-def decode_reading(frame):
+def decode_reading(frame: bytes) -> float | None:
     """Distance of one answer.
 
     Parameters

@@ -13,9 +13,14 @@ import select
 import socket
 import threading
 import tty
+from typing import TYPE_CHECKING
 
 from ..hal import rt_protocol, zs_protocol
 from ..hal.faults import ProtocolError
+from ..hal.specs import SerialSpec, UdpSpec
+
+if TYPE_CHECKING:
+    from .cell import SimCell
 
 
 class RtEmulator:
@@ -34,7 +39,7 @@ class RtEmulator:
     reply_port : int, optional
     """
 
-    def __init__(self, cell, host="127.0.0.1", port=0, reply_port=None):
+    def __init__(self, cell: SimCell, host: str = "127.0.0.1", port: int = 0, reply_port: int | None = None) -> None:
         self.cell = cell
         self.reply_port = reply_port
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -44,18 +49,24 @@ class RtEmulator:
         self._thread = threading.Thread(target=self._serve, name="rt-emulator", daemon=True)
 
     @property
-    def address(self):
+    def address(self) -> tuple[str, int]:
         return self.sock.getsockname()
 
     @property
-    def port(self):
+    def port(self) -> int:
         return self.address[1]
 
-    def start(self):
+    @property
+    def spec(self) -> UdpSpec:
+        """Where the RT system's driver finds it (the PC's default local port)."""
+        host, port = self.address
+        return UdpSpec(host, port)
+
+    def start(self) -> RtEmulator:
         self._thread.start()
         return self
 
-    def _serve(self):
+    def _serve(self) -> None:
         while not self._stop.is_set():
             if not select.select([self.sock], [], [], 0.05)[0]:
                 continue
@@ -77,7 +88,7 @@ class RtEmulator:
             except OSError:
                 pass
 
-    def close(self):
+    def close(self) -> None:
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join()
@@ -91,7 +102,7 @@ class LaserEmulator:
     the cell's `laser_silent` is set.
     """
 
-    def __init__(self, cell):
+    def __init__(self, cell: SimCell) -> None:
         self.cell = cell
         self.master, self._slave = os.openpty()
         # Raw mode: no echo and no CR-to-NL translation before pyserial sets its own.
@@ -101,11 +112,16 @@ class LaserEmulator:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._serve, name="laser-emulator", daemon=True)
 
-    def start(self):
+    @property
+    def spec(self) -> SerialSpec:
+        """Where the ZS driver finds it (115200 baud, as the real controller)."""
+        return SerialSpec(self.path)
+
+    def start(self) -> LaserEmulator:
         self._thread.start()
         return self
 
-    def _serve(self):
+    def _serve(self) -> None:
         pending = b""
         while not self._stop.is_set():
             if not select.select([self.master], [], [], 0.05)[0]:
@@ -123,7 +139,7 @@ class LaserEmulator:
                     continue
                 os.write(self.master, zs_protocol.encode_reading(self.cell.laser_reading()))
 
-    def close(self):
+    def close(self) -> None:
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join()
