@@ -11,7 +11,7 @@ from planecal_core.cli import main
 from planecal_core.encoder import counts_from_joints
 from planecal_core.hal import open_cell
 from planecal_core.model import SystemModel, actuators_from_counts
-from planecal_core.sampling import calibration_joints, measure_distance_bias, plan_for_cell, run_plan
+from planecal_core.sampling import RunEventKind, calibration_joints, measure_distance_bias, plan_for_cell, run_plan
 from planecal_core.sim import CellTruth, LaserEmulator, RtEmulator, SimCell, make_truth
 
 PROFILE = "profiles/nachi_mc70.toml"
@@ -56,9 +56,9 @@ def emulated_run(profile, tmp_path, count, seed, period):
             rows = []
             while True:
                 event = run.events.get(timeout=60)
-                if event.kind == "sample":
+                if event.kind is RunEventKind.SAMPLE:
                     rows.append(event.row)
-                elif event.kind == "done":
+                elif event.kind is RunEventKind.DONE:
                     break
             snap = run.snapshot()
             assert snap.finished and snap.fault is None and snap.done == snap.total == count
@@ -92,14 +92,14 @@ def test_sample_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
     assert code == 2 and "--rt" in capsys.readouterr().err
 
 
-def test_sample_cli_lost_robot_is_one_line_exit_2(tmp_path, capsys):
+def test_sample_cli_lost_robot_is_one_line_exit_1(tmp_path, capsys):
     import socket
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as silent:
         silent.bind(("127.0.0.1", 0))
         code = main(["sample", "--profile", PROFILE, "--count", "3", "--out", str(tmp_path / "x.txt"), "--rt",
                      f"127.0.0.1:{silent.getsockname()[1]}", "--local-port", "0", "--laser", "loop://"])
-    assert code == 2
+    assert code == 1  # a device failed, not the input
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no answer" in err[0]
 

@@ -5,10 +5,10 @@ import pytest
 
 from planecal_core import load_profile
 from planecal_core.encoder import counts_from_joints, joints_from_counts
-from planecal_core.errors import InputError
+from planecal_core.errors import InputError, PlanningError
 from planecal_core.ik import beam_in_base
 from planecal_core.profile import profile_from_dict
-from planecal_core.sampling import calibration_joints, parse_planes, plan_path
+from planecal_core.sampling import PlanKind, RobotPosition, calibration_joints, parse_planes, plan_path
 from planecal_core.sampling.collision import CollisionModel
 from planecal_core.sensor import beam_from_phi
 from planecal_core.sim.truth import plate_from_plane
@@ -26,7 +26,7 @@ def start_counts(profile):
 
 def test_sample_poses_aim_at_the_plate_within_the_cone_and_range(profile):
     ref = start_counts(profile)
-    plan = plan_path(profile, ref, np.zeros(6, int), "samples", count=20, seed=3)
+    plan = plan_path(profile, RobotPosition(ref, np.zeros(6, int)), "samples", count=20, seed=3)
     plate = plate_from_plane(profile.planes[0])
     beam = beam_from_phi(profile.sensor_phi)
     limits = profile.joint_limits
@@ -45,7 +45,7 @@ def test_sample_poses_aim_at_the_plate_within_the_cone_and_range(profile):
 
 
 def test_perpendicular_fixed_distance_poses(profile):
-    plan = plan_path(profile, start_counts(profile), np.zeros(6, int), "samples", count=5,
+    plan = plan_path(profile, RobotPosition(start_counts(profile), np.zeros(6, int)), "samples", count=5,
                      fixed_distance_mm=80.0, random_orientation=False, seed=1)
     plate = plate_from_plane(profile.planes[0])
     for target in plan.targets:
@@ -107,7 +107,7 @@ def test_colliding_poses_are_replaced_and_counted(profile):
     # A head box reaching 40 mm past the beam origin meets the plate at short distances and steep tilts.
     data["sensor"]["head_box"] = [[-0.03, -0.12, 0.14], [0.05, -0.005, 0.2]]
     tight = profile_from_dict(data)
-    plan = plan_path(tight, start_counts(tight), np.zeros(6, int), "samples", count=10, seed=2)
+    plan = plan_path(tight, RobotPosition(start_counts(tight), np.zeros(6, int)), "samples", count=10, seed=2)
     assert len(plan) == 10 and plan.rejected > 0
     model = CollisionModel(tight)
     q_prev = calibration_joints(tight)
@@ -118,19 +118,19 @@ def test_colliding_poses_are_replaced_and_counted(profile):
 
 def test_home_and_calibration_moves(profile):
     ref = np.rint(profile.zero).astype(np.int64)
-    to_cal = plan_path(profile, ref, np.zeros(6, int), "calibration")
+    to_cal = plan_path(profile, RobotPosition(ref, np.zeros(6, int)), "calibration")
     assert len(to_cal) == 1 and not to_cal.reads_laser
     assert np.array_equal(to_cal.targets[0].counts, start_counts(profile))
-    back = plan_path(profile, ref, to_cal.targets[0].delta, "home")
+    back = plan_path(profile, RobotPosition(ref, to_cal.targets[0].delta), "home")
     assert np.array_equal(back.segments[0][-1], np.zeros(6))
 
 
 def test_bad_plan_input_is_one_clear_error(profile):
     ref = start_counts(profile)
     with pytest.raises(InputError, match="fixed distance"):
-        plan_path(profile, ref, np.zeros(6, int), "samples", count=3, fixed_distance_mm=120)
+        plan_path(profile, RobotPosition(ref, np.zeros(6, int)), "samples", count=3, fixed_distance_mm=120)
     with pytest.raises(InputError, match="path kind"):
-        plan_path(profile, ref, np.zeros(6, int), "dance")
+        plan_path(profile, RobotPosition(ref, np.zeros(6, int)), "dance")
     with pytest.raises(InputError, match="planes"):
         parse_planes("1,3", 1)
     assert parse_planes("all", 2) == [0, 1]
@@ -144,7 +144,7 @@ def test_profile_with_only_contract_keys_still_loads_and_plans(profile):
     data["sensor"].pop("adapter_box")
     bare = profile_from_dict(data)
     assert bare.section("sampling")["cone_deg"] == 30.0
-    plan = plan_path(bare, start_counts(profile), np.zeros(6, int), "samples", count=3, seed=0)
+    plan = plan_path(bare, RobotPosition(start_counts(profile), np.zeros(6, int)), "samples", count=3, seed=0)
     assert len(plan) == 3
 
 
@@ -155,8 +155,32 @@ def test_several_planes_are_visited_in_turn(profile):
     second["point"] = [data["plane"][0]["point"][0] + 0.45] + list(data["plane"][0]["point"][1:])
     data["plane"].append(second)
     two = profile_from_dict(data)
-    plan = plan_path(two, start_counts(two), np.zeros(6, int), "samples", count=4, planes=parse_planes("all", 2),
+    plan = plan_path(two, RobotPosition(start_counts(two), np.zeros(6, int)), "samples", count=4, planes=parse_planes("all", 2),
                      seed=4)
     assert [t.plane for t in plan.targets] == [0] * 4 + [1] * 4
-    resumed = plan_path(two, start_counts(two), np.zeros(6, int), "samples", count=4, planes=[0, 1], seed=4, skip=6)
+    resumed = plan_path(two, RobotPosition(start_counts(two), np.zeros(6, int)), "samples", count=4, planes=[0, 1], seed=4, skip=6)
     assert [t.plane for t in resumed.targets] == [1, 1]
+
+
+def test_plans_that_cannot_be_made_are_planning_errors_not_input_errors(profile):
+    data = _profile_dict(profile)
+    data["sampling"].pop("calibration_position_deg")
+    data["plane"][0]["point"] = [v + 20.0 for v in data["plane"][0]["point"]]  # 20 m away: out of reach
+    far = profile_from_dict(data)
+    here = RobotPosition(start_counts(profile), np.zeros(6, int))
+    with pytest.raises(PlanningError, match="calibration_position_deg: missing") as info:
+        plan_path(far, here, "calibration")
+    assert info.value.exit_code == 1 and not isinstance(info.value, InputError)
+    with pytest.raises(PlanningError, match="plane 1: no pose looking at the plate"):
+        plan_path(far, here, "samples", count=2)
+    with pytest.raises(InputError) as info:
+        plan_path(far, here, "samples", count=0)
+    assert info.value.exit_code == 2
+
+
+def test_the_robot_position_is_all_a_plan_needs(profile):
+    here = RobotPosition(start_counts(profile), np.zeros(6, int), period=0.002)
+    plan = plan_path(profile, here, "home")
+    assert plan.kind is PlanKind.HOME and plan.period == 0.002
+    assert np.array_equal(plan.reference, here.reference) and np.array_equal(plan.start_delta, here.delta)
+    assert not here.reference.flags.writeable and np.array_equal(here.counts, start_counts(profile))

@@ -9,10 +9,10 @@ from test_sampling_e2e import PROFILE, assert_offsets_recovered
 from planecal_core import load_poses, load_samples, save_poses
 from planecal_core.cli import main
 from planecal_core.encoder import counts_from_joints
-from planecal_core.errors import InputError
+from planecal_core.errors import InputError, PlanningError
 from planecal_core.hal.rt_protocol import MAX_STEP
 from planecal_core.ik import joints_for_beam
-from planecal_core.sampling import calibration_joints, plan_path, predicted_distance_mm
+from planecal_core.sampling import RobotPosition, calibration_joints, plan_path, predicted_distance_mm
 from planecal_core.sampling.planner import predicted_distances_mm
 from planecal_core.sensor import beam_from_phi
 from planecal_core.sim import CellTruth
@@ -32,7 +32,7 @@ def start_counts(profile):
 @pytest.fixture(scope="module")
 def free_poses(mc70):
     """Ten reachable, collision-free poses of plate 1, in the reverse of the order they were found."""
-    found = plan_path(mc70, start_counts(mc70), ZERO, "samples", count=10, seed=11)
+    found = plan_path(mc70, RobotPosition(start_counts(mc70), ZERO), "samples", count=10, seed=11)
     return np.array([t.counts for t in found.targets][::-1]), np.zeros(10, dtype=int)
 
 
@@ -104,7 +104,7 @@ def test_bad_pose_files_are_one_error_naming_file_and_line(tmp_path, mc70, free_
 def test_plan_of_poses_has_exactly_those_targets_within_the_step_limit(mc70, free_poses):
     counts, planes = free_poses
     ref = start_counts(mc70)
-    plan = plan_path(mc70, ref, ZERO, "poses", poses=(counts, planes))
+    plan = plan_path(mc70, RobotPosition(ref, ZERO), "poses", poses=(counts, planes))
     assert plan.reads_laser and len(plan) == 10 and plan.rejected == plan.unreachable == 0 and not plan.skipped
     np.testing.assert_array_equal([t.counts for t in plan.targets], counts)
     assert_steps_within_limit(plan)
@@ -122,7 +122,7 @@ def test_colliding_and_out_of_limit_poses_are_skipped_counted_and_named(mc70, fr
     beyond[0] = np.rint(counts_from_joints(np.r_[mc70.joint_limits[0, 1] + 0.01, np.zeros(5)], mc70.zero,
                                            mc70.gain, mc70.coupling))[0]
     given = np.vstack([counts[:2], touching_plate(mc70), counts[2:5], beyond, counts[5:]])
-    plan = plan_path(mc70, start_counts(mc70), ZERO, "poses", poses=(given, np.zeros(len(given), dtype=int)))
+    plan = plan_path(mc70, RobotPosition(start_counts(mc70), ZERO), "poses", poses=(given, np.zeros(len(given), dtype=int)))
     assert plan.rejected == 1 and plan.unreachable == 1
     assert [s.index for s in plan.skipped] == [2, 6]
     assert "collides" in plan.skipped[0].reason and "vs plate 1" in plan.collision_messages[0]
@@ -135,19 +135,19 @@ def test_a_resumed_plan_of_poses_continues_after_the_poses_taken(mc70, free_pose
     counts, planes = free_poses
     given = np.vstack([counts[:2], touching_plate(mc70), counts[2:]])
     given_planes = np.zeros(len(given), dtype=int)
-    full = plan_path(mc70, start_counts(mc70), ZERO, "poses", poses=(given, given_planes))
-    resumed = plan_path(mc70, start_counts(mc70), ZERO, "poses", poses=(given, given_planes), skip=3)
+    full = plan_path(mc70, RobotPosition(start_counts(mc70), ZERO), "poses", poses=(given, given_planes))
+    resumed = plan_path(mc70, RobotPosition(start_counts(mc70), ZERO), "poses", poses=(given, given_planes), skip=3)
     np.testing.assert_array_equal([t.counts for t in resumed.targets], [t.counts for t in full.targets[3:]])
     assert resumed.rejected == 0 and not resumed.skipped  # the collision was before the poses taken
     assert_steps_within_limit(resumed)
-    assert not plan_path(mc70, start_counts(mc70), ZERO, "poses", poses=(given, given_planes), skip=10).targets
+    assert not plan_path(mc70, RobotPosition(start_counts(mc70), ZERO), "poses", poses=(given, given_planes), skip=10).targets
 
 
 def test_poses_are_filtered_by_plane(mc70_3planes):
-    found = plan_path(mc70_3planes, start_counts(mc70_3planes), ZERO, "samples", count=2, seed=4)
+    found = plan_path(mc70_3planes, RobotPosition(start_counts(mc70_3planes), ZERO), "samples", count=2, seed=4)
     counts = np.array([t.counts for t in found.targets])
     planes = np.array([t.plane for t in found.targets])
-    plan = plan_path(mc70_3planes, start_counts(mc70_3planes), ZERO, "poses", planes=[1, 2], poses=(counts, planes))
+    plan = plan_path(mc70_3planes, RobotPosition(start_counts(mc70_3planes), ZERO), "poses", planes=[1, 2], poses=(counts, planes))
     np.testing.assert_array_equal([t.counts for t in plan.targets], counts[planes > 0])
     assert [t.plane for t in plan.targets] == [1, 1, 2, 2]
     assert_steps_within_limit(plan)
@@ -159,11 +159,11 @@ def test_bad_plans_of_poses_are_clear_errors(mc70, free_poses):
     counts, planes = free_poses
     ref = start_counts(mc70)
     with pytest.raises(InputError, match="needs the poses"):
-        plan_path(mc70, ref, ZERO, "poses")
+        plan_path(mc70, RobotPosition(ref, ZERO), "poses")
     with pytest.raises(InputError, match="none of the 10 poses is on plane 2"):
-        plan_path(mc70, ref, ZERO, "poses", planes=[1], poses=(counts, planes))
-    with pytest.raises(InputError, match=r"none of the 1 poses left can be visited \(1 collide"):
-        plan_path(mc70, ref, ZERO, "poses", poses=(touching_plate(mc70)[None, :], [0]))
+        plan_path(mc70, RobotPosition(ref, ZERO), "poses", planes=[1], poses=(counts, planes))
+    with pytest.raises(PlanningError, match=r"none of the 1 poses left can be visited \(1 collide"):
+        plan_path(mc70, RobotPosition(ref, ZERO), "poses", poses=(touching_plate(mc70)[None, :], [0]))
 
 
 # --- end to end: plan, then sample the planned poses ----------------------------------

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planecal_core.sampling import stable_read, step_rows, via_point_count, with_dwell
+from planecal_core.sampling import ReadReason, stable_read, step_rows, via_point_count, with_dwell
 
 counts = st.lists(st.integers(-200_000, 200_000), min_size=6, max_size=6)
 
@@ -44,14 +44,14 @@ def test_dwell_repeats_the_last_row_five_times():
 def test_stable_read_accepts_under_the_spread():
     rng = np.random.default_rng(1)
     result = stable_read(lambda: 80.0 + rng.normal(0, 0.002), period=0.0)
-    assert result.reason == "stable" and result.reads == 100
+    assert result.reason is ReadReason.STABLE and result.reads == 100
     assert abs(result.distance_mm - 80.0) < 0.001 and result.spread_mm < 0.005
 
 
 def test_stable_read_waits_for_a_drifting_reading_to_settle():
     values = iter(np.concatenate([np.linspace(70, 80, 300), np.full(200, 80.0)]))
     result = stable_read(lambda: float(next(values)), period=0.0)
-    assert result.reason == "stable" and result.reads > 300
+    assert result.reason is ReadReason.STABLE and result.reads > 300
     assert abs(result.distance_mm - 80.0) < 0.001
 
 
@@ -63,5 +63,5 @@ def test_400_out_of_range_reads_in_a_row_are_a_bad_read():
         return 80.0 if len(calls) == 200 else None
 
     result = stable_read(read, period=0.0)
-    assert result.bad and result.reason == "out of range"
+    assert result.bad and result.reason is ReadReason.OUT_OF_RANGE
     assert result.reads == 200 + 400

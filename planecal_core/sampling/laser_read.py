@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
@@ -21,6 +23,15 @@ from ..hal.motion import CYCLE
 
 #: Readings after which a read that never settles is given up as bad.
 MAX_READS = 6000
+
+
+class ReadReason(StrEnum):
+    """How a stable read ended."""
+
+    STABLE = "stable"
+    OUT_OF_RANGE = "out of range"
+    UNSETTLED = "unsettled"
+    STOPPED = "stopped"
 
 
 @dataclass(frozen=True)
@@ -35,22 +46,24 @@ class LaserRead:
         Readings taken.
     spread_mm : float or None
         Standard deviation of the accepted buffer.
-    reason : str
-        ``"stable"``, ``"out of range"``, ``"unsettled"`` or ``"stopped"``.
+    reason : ReadReason
     """
 
     distance_mm: float | None
     reads: int
     spread_mm: float | None
-    reason: str
+    reason: ReadReason
 
     @property
-    def bad(self):
+    def bad(self) -> bool:
+        """No distance: the read is written as ``Dm = 0``."""
         return self.distance_mm is None
 
 
-def stable_read(read, period=CYCLE, buffer_size=100, spread_mm=0.005, max_out_of_range=400, max_reads=MAX_READS,
-                should_stop=None, on_reading=None):
+def stable_read(read: Callable[[], float | None], period: float = CYCLE, buffer_size: int = 100,
+                spread_mm: float = 0.005, max_out_of_range: int = 400, max_reads: int = MAX_READS,
+                should_stop: Callable[[], bool] | None = None,
+                on_reading: Callable[[float | None], None] | None = None) -> LaserRead:
     """Read the laser until the reading is stable (seed 7.1.3, figure 48).
 
     Parameters
@@ -62,7 +75,7 @@ def stable_read(read, period=CYCLE, buffer_size=100, spread_mm=0.005, max_out_of
     buffer_size, spread_mm, max_out_of_range, max_reads
         The acceptance rule.
     should_stop : callable () -> bool, optional
-        Checked before every reading; True ends the read as ``"stopped"``.
+        Checked before every reading; True ends the read as `ReadReason.STOPPED`.
     on_reading : callable (float or None), optional
         Called with every reading.
 
@@ -75,21 +88,21 @@ def stable_read(read, period=CYCLE, buffer_size=100, spread_mm=0.005, max_out_of
     deadline = time.monotonic()
     for n in range(1, max_reads + 1):
         if should_stop is not None and should_stop():
-            return LaserRead(None, n - 1, None, "stopped")
+            return LaserRead(None, n - 1, None, ReadReason.STOPPED)
         value = read()
         if on_reading is not None:
             on_reading(value)
         if value is None:
             out_of_range += 1
             if out_of_range >= max_out_of_range:
-                return LaserRead(None, n, None, "out of range")
+                return LaserRead(None, n, None, ReadReason.OUT_OF_RANGE)
         else:
             out_of_range = 0
             buffer.append(value)
             if len(buffer) == buffer_size:
                 spread = float(np.std(buffer))
                 if spread < spread_mm:
-                    return LaserRead(float(np.mean(buffer)), n, spread, "stable")
+                    return LaserRead(float(np.mean(buffer)), n, spread, ReadReason.STABLE)
         if period > 0:
             deadline += period
             pause = deadline - time.monotonic()
@@ -97,4 +110,4 @@ def stable_read(read, period=CYCLE, buffer_size=100, spread_mm=0.005, max_out_of
                 time.sleep(pause)
             else:
                 deadline = time.monotonic()
-    return LaserRead(None, max_reads, None, "unsettled")
+    return LaserRead(None, max_reads, None, ReadReason.UNSETTLED)

@@ -11,20 +11,73 @@ and is left out, counted and named in `Plan.skipped`.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from enum import StrEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..encoder import counts_from_joints, joints_from_counts
-from ..errors import InputError
+from ..errors import InputError, PlanningError
 from ..hal.motion import CYCLE
 from .collision import CollisionModel
 from .poses import PoseGenerator
 from .steps import step_rows, via_point_count, with_dwell
 
-KINDS = ("home", "calibration", "samples", "poses")
+if TYPE_CHECKING:
+    from ..profile import Profile
+
+
+class PlanKind(StrEnum):
+    """What a plan does: a move without readings, or a sampling run."""
+
+    HOME = "home"
+    CALIBRATION = "calibration"
+    SAMPLES = "samples"
+    POSES = "poses"
+
+
+KINDS = tuple(PlanKind)
 #: Attempts per wanted sample before a plan gives up.
 ATTEMPTS_PER_SAMPLE = 60
+#: Given poses: their counts, shape (n_poses, 6), int, and their 0-based planes, shape (n_poses,), int.
+GivenPoses = tuple[ArrayLike, ArrayLike]
+
+
+def _read_only(values: ArrayLike) -> NDArray[np.int64]:
+    array = np.array(values, dtype=np.int64)
+    array.flags.writeable = False
+    return array
+
+
+@dataclass(frozen=True)
+class RobotPosition:
+    """Where the robot is, as planning needs it (no cell: it travels to a planner's process).
+
+    Attributes
+    ----------
+    reference : ndarray, shape (6,), int64
+        The RT reference counts the deltas are relative to.
+    delta : ndarray, shape (6,), int64
+        The delta being sent now.
+    period : float
+        The motion loop's cycle, s (for the duration estimate).
+    """
+
+    reference: NDArray[np.int64]
+    delta: NDArray[np.int64]
+    period: float = CYCLE
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "reference", _read_only(self.reference))
+        object.__setattr__(self, "delta", _read_only(self.delta))
+
+    @property
+    def counts(self) -> NDArray[np.int64]:
+        """The commanded encoder counts, ``reference + delta``, shape (6,)."""
+        return self.reference + self.delta
 
 
 @dataclass
@@ -45,9 +98,9 @@ class PlanTarget:
         The planned distance.
     """
 
-    counts: np.ndarray
-    delta: np.ndarray
-    joints: np.ndarray
+    counts: NDArray[np.int64]
+    delta: NDArray[np.int64]
+    joints: NDArray[np.float64]
     plane: int | None = None
     distance_mm: float | None = None
 
@@ -74,8 +127,7 @@ class Plan:
 
     Attributes
     ----------
-    kind : str
-        ``"home"``, ``"calibration"``, ``"samples"`` or ``"poses"``.
+    kind : PlanKind
     reference : ndarray, shape (6,), int64
         The RT reference the deltas are relative to.
     start_delta : ndarray, shape (6,), int64
@@ -95,45 +147,50 @@ class Plan:
     collision_messages : list of str
         What each rejected pose's path hit.
     skipped : list of SkippedPose
-        Given poses left out, in order (kind ``"poses"``).
+        Given poses left out, in order (kind `PlanKind.POSES`).
     """
 
-    kind: str
-    reference: np.ndarray
-    start_delta: np.ndarray
-    targets: list
-    segments: list
+    kind: PlanKind
+    reference: NDArray[np.int64]
+    start_delta: NDArray[np.int64]
+    targets: list[PlanTarget]
+    segments: list[NDArray[np.int64]]
     rejected: int = 0
     unreachable: int = 0
     period: float = CYCLE
     read_s: float = 1.0
-    collision_messages: list = field(default_factory=list)
-    skipped: list = field(default_factory=list)
+    collision_messages: list[str] = field(default_factory=list)
+    skipped: list[SkippedPose] = field(default_factory=list)
 
     @property
-    def reads_laser(self):
-        return self.kind in ("samples", "poses")
+    def reads_laser(self) -> bool:
+        return self.kind in (PlanKind.SAMPLES, PlanKind.POSES)
 
     @property
-    def via_points(self):
+    def via_points(self) -> int:
         """Messages of the whole path, dwells included."""
         return int(sum(len(s) for s in self.segments))
 
     @property
-    def duration_s(self):
+    def duration_s(self) -> float:
         """Estimated duration, s."""
         return self.via_points * self.period + (len(self.targets) * self.read_s if self.reads_laser else 0.0)
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self.targets)
 
 
-def calibration_joints(profile, rng=None):
+def calibration_joints(profile: Profile, rng: np.random.Generator | None = None) -> NDArray[np.float64]:
     """The calibration position, rad: the profile's, or looking straight at plate 1.
 
     Returns
     -------
     ndarray, shape (6,)
+
+    Raises
+    ------
+    PlanningError
+        The profile has none, and no pose looking at plate 1 was found.
     """
     settings = profile.section("sampling")
     if settings["calibration_position_deg"] is not None:
@@ -141,20 +198,20 @@ def calibration_joints(profile, rng=None):
     poses = PoseGenerator(profile, rng or np.random.default_rng(0), 0.0)
     q = poses.view_pose(0, [np.zeros(6), np.array([0.8, 0.3, 0.3, 0.0, -0.8, 0.0])])
     if q is None:
-        raise InputError(f"{profile.path or profile.name}: sampling.calibration_position_deg: missing, and no "
-                         "pose looking at plane 1 was found; set it in the profile")
+        raise PlanningError(f"{profile.path or profile.name}: sampling.calibration_position_deg: missing, and no "
+                            "pose looking at plane 1 was found; set it in the profile")
     return q
 
 
-def _counts(profile, q):
+def _counts(profile: Profile, q: NDArray[np.float64]) -> NDArray[np.int64]:
     return np.rint(counts_from_joints(q, profile.zero, profile.gain, profile.coupling)).astype(np.int64)
 
 
-def _joints(profile, counts):
+def _joints(profile: Profile, counts: ArrayLike) -> NDArray[np.float64]:
     return joints_from_counts(counts, profile.zero, profile.gain, profile.coupling)
 
 
-def parse_planes(text, n_planes):
+def parse_planes(text: str | None, n_planes: int) -> list[int]:
     """0-based plane indices of ``all`` or ``1,2`` (CLI and TUI input).
 
     Raises
@@ -172,7 +229,7 @@ def parse_planes(text, n_planes):
     return [k - 1 for k in planes]
 
 
-def predicted_distances_mm(profile, counts, planes):
+def predicted_distances_mm(profile: Profile, counts: ArrayLike, planes: ArrayLike) -> NDArray[np.float64]:
     """The nominal model's distances at a batch of poses (seed eq. 6.14), mm; NaN where the beam misses.
 
     Parameters
@@ -194,7 +251,7 @@ def predicted_distances_mm(profile, counts, planes):
     return np.where(np.isfinite(d) & (d > 0), d * 1e3, np.nan)
 
 
-def predicted_distance_mm(profile, counts, plane=0):
+def predicted_distance_mm(profile: Profile, counts: ArrayLike, plane: int = 0) -> float | None:
     """The nominal model's distance at `counts` (seed eq. 6.14), mm, or None when the beam misses.
 
     Parameters
@@ -205,7 +262,7 @@ def predicted_distance_mm(profile, counts, plane=0):
     return None if np.isnan(d) else float(d)
 
 
-def distance_bias_mm(profile, counts, measured_mm, plane=0):
+def distance_bias_mm(profile: Profile, counts: ArrayLike, measured_mm: float | None, plane: int = 0) -> float:
     """Measured minus nominal distance at one pose, mm; 0 when either is unknown.
 
     A cell whose sensor mount or plate is off by millimetres reads every
@@ -216,18 +273,18 @@ def distance_bias_mm(profile, counts, measured_mm, plane=0):
     return 0.0 if measured_mm is None or predicted is None else float(measured_mm - predicted)
 
 
-def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, random_orientation=True,
-              planes=None, seed=None, period=CYCLE, skip=0, distance_bias_mm=0.0, poses=None):
+def plan_path(profile: Profile, position: RobotPosition, kind: PlanKind | str, count: int = 0,
+              fixed_distance_mm: float = 0.0, random_orientation: bool = True, planes: Sequence[int] | None = None,
+              seed: int | Sequence[int] | None = None, skip: int = 0, distance_bias_mm: float = 0.0,
+              poses: GivenPoses | None = None) -> Plan:
     """Plan a move or a sampling run from where the robot is.
 
     Parameters
     ----------
     profile : Profile
-    reference : array-like, shape (6,), int
-        The RT reference counts.
-    delta : array-like, shape (6,), int
-        The delta being sent now.
-    kind : str
+    position : RobotPosition
+        Where the robot is: the RT reference, the delta being sent, the cycle.
+    kind : PlanKind or str
         ``"home"`` (the zero reference), ``"calibration"``, ``"samples"``
         (random poses) or ``"poses"`` (the given `poses`, in order).
     count : int
@@ -239,9 +296,7 @@ def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, r
     planes : list of int, optional
         0-based planes visited in turn (default all); for kind ``"poses"``,
         the planes whose poses are visited.
-    seed : int or None
-    period : float
-        Cycle for the duration estimate, s.
+    seed : int, sequence of int, or None
     skip : int
         Samples already taken (a resumed file): the first `skip` of the
         sequence plane by plane are left out; of given poses, the first
@@ -263,13 +318,17 @@ def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, r
     Raises
     ------
     InputError
-        Bad arguments, a move whose path collides, too few poses found, or
-        none of the given poses reachable.
+        Bad arguments (a kind, a count, a distance, planes no given pose is on).
+    PlanningError
+        A move whose path collides, too few poses found, or none of the given
+        poses reachable.
     """
     if kind not in KINDS:
         raise InputError(f"path kind: expected one of {', '.join(KINDS)}, got {kind!r}")
-    reference = np.asarray(reference, dtype=np.int64)
-    start = np.asarray(delta, dtype=np.int64)
+    kind = PlanKind(kind)
+    reference = position.reference
+    start = position.delta
+    period = position.period
     settings = profile.section("sampling")
     dwell = settings["dwell_cycles"]
     rng = np.random.default_rng(seed)
@@ -278,26 +337,27 @@ def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, r
     plan = Plan(kind, reference, start, [], [], period=period,
                 read_s=settings["buffer_size"] * period + dwell * period)
 
-    def add(q, plane=None, distance_mm=None, counts=None):
+    def add(q: NDArray[np.float64], plane: int | None = None, distance_mm: float | None = None,
+            counts: NDArray[np.int64] | None = None) -> None:
         counts = _counts(profile, q) if counts is None else counts
         target = PlanTarget(counts, counts - reference, q, plane, distance_mm)
         previous = plan.targets[-1].delta if plan.targets else start
         plan.targets.append(target)
         plan.segments.append(with_dwell(step_rows(previous, target.delta), target.delta, dwell))
 
-    if kind in ("home", "calibration"):
-        q = np.zeros(6) if kind == "home" else calibration_joints(profile, rng)
-        if kind == "home":
+    if kind in (PlanKind.HOME, PlanKind.CALIBRATION):
+        q = np.zeros(6) if kind == PlanKind.HOME else calibration_joints(profile, rng)
+        if kind == PlanKind.HOME:
             counts = np.rint(profile.zero).astype(np.int64)
             q = _joints(profile, counts)
         hit = collisions.path_collision(q_now, q)
         if hit:
-            raise InputError(f"the path to the {kind} position collides ({hit}); jog the robot clear first")
+            raise PlanningError(f"the path to the {kind} position collides ({hit}); jog the robot clear first")
         add(q)
         return plan
 
     planes = list(range(len(profile.planes))) if planes is None else list(planes)
-    if kind == "poses":
+    if kind == PlanKind.POSES:
         if poses is None:
             raise InputError("poses: a plan of given poses needs the poses")
         _visit_poses(plan, profile, poses, planes, skip, q_now, collisions, add, distance_bias_mm)
@@ -312,7 +372,7 @@ def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, r
     sequence = [k for k in planes for _ in range(count)][skip:]
     try:
         home_seed = [calibration_joints(profile, rng)]
-    except InputError:
+    except PlanningError:
         home_seed = []
     view = {}
     q_prev = q_now
@@ -320,7 +380,7 @@ def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, r
         if k not in view:
             view[k] = generator.view_pose(k, [q_prev] + home_seed)
             if view[k] is None:
-                raise InputError(f"plane {k + 1}: no pose looking at the plate was found within the joint limits")
+                raise PlanningError(f"plane {k + 1}: no pose looking at the plate was found within the joint limits")
         for _ in range(ATTEMPTS_PER_SAMPLE):
             target = generator.random_target(k)
             target = replace(target, distance=target.distance - distance_bias_mm * 1e-3)
@@ -339,14 +399,25 @@ def plan_path(profile, reference, delta, kind, count=0, fixed_distance_mm=0.0, r
             q_prev = q
             break
         else:
-            raise InputError(f"plane {k + 1}: no collision-free pose found in {ATTEMPTS_PER_SAMPLE} attempts "
-                             f"({plan.rejected} collided, {plan.unreachable} unreachable); check the plate, "
-                             "the boxes and the calibration position in the profile")
+            raise PlanningError(f"plane {k + 1}: no collision-free pose found in {ATTEMPTS_PER_SAMPLE} attempts "
+                                f"({plan.rejected} collided, {plan.unreachable} unreachable); check the plate, "
+                                "the boxes and the calibration position in the profile")
     return plan
 
 
-def _visit_poses(plan, profile, poses, planes, skip, q_now, collisions, add, distance_bias_mm):
-    """Add the given poses on `planes` to `plan`, in order, leaving out the ones it cannot visit."""
+def _visit_poses(plan: Plan, profile: Profile, poses: GivenPoses, planes: list[int], skip: int,
+                 q_now: NDArray[np.float64], collisions: CollisionModel,
+                 add: Callable[[NDArray[np.float64], int | None, float | None, NDArray[np.int64] | None], None],
+                 distance_bias_mm: float) -> None:
+    """Add the given poses on `planes` to `plan`, in order, leaving out the ones it cannot visit.
+
+    Raises
+    ------
+    InputError
+        No given pose is on `planes`.
+    PlanningError
+        None of them can be visited.
+    """
     counts = np.asarray(poses[0], dtype=np.int64).reshape(-1, 6)
     pose_planes = np.asarray(poses[1], dtype=int)
     wanted = np.flatnonzero(np.isin(pose_planes, planes))
@@ -387,9 +458,10 @@ def _visit_poses(plan, profile, poses, planes, skip, q_now, collisions, add, dis
         q_prev = qs[i]
     if not plan.targets and plan.skipped:
         first = plan.skipped[0]
-        raise InputError(f"none of the {len(plan.skipped)} poses left can be visited ({plan.rejected} collide, "
-                         f"{plan.unreachable} beyond the joint limits); pose {first.index + 1}: {first.reason}")
+        raise PlanningError(f"none of the {len(plan.skipped)} poses left can be visited ({plan.rejected} collide, "
+                            f"{plan.unreachable} beyond the joint limits); pose {first.index + 1}: {first.reason}")
 
 
-__all__ = ["KINDS", "Plan", "PlanTarget", "SkippedPose", "calibration_joints", "distance_bias_mm", "parse_planes",
-           "plan_path", "predicted_distance_mm", "predicted_distances_mm", "via_point_count"]
+__all__ = ["KINDS", "GivenPoses", "Plan", "PlanKind", "PlanTarget", "RobotPosition", "SkippedPose",
+           "calibration_joints", "distance_bias_mm", "parse_planes", "plan_path", "predicted_distance_mm",
+           "predicted_distances_mm", "via_point_count"]

@@ -13,14 +13,21 @@ from __future__ import annotations
 import queue
 import threading
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from ..errors import DeviceError, InputError, PlanecalError
+from ..errors import DeviceError, InputError, PlanecalError, PlanningError
+from ..hal.cell import Cell, ConnectionState
 from ..hal.faults import CellClosed
 from ..samples import SampleWriter
-from .laser_read import stable_read
+from .laser_read import ReadReason, stable_read
+from .planner import Plan, PlanTarget
 
 #: How often the run looks at the laser while the robot moves, s.
 WATCH_PERIOD = 0.05
@@ -42,16 +49,32 @@ class SampleRow:
     """
 
     index: int
-    counts: np.ndarray
+    counts: NDArray[np.int64]
     distance_mm: float | None
     plane: int
 
 
+class RunEventKind(StrEnum):
+    """What a `RunEvent` tells."""
+
+    SAMPLE = "sample"
+    FAULT = "fault"
+    DONE = "done"
+
+
+class RunPhase(StrEnum):
+    """What a run is doing."""
+
+    MOVING = "moving"
+    READING = "reading"
+    FINISHED = "finished"
+
+
 @dataclass(frozen=True)
 class RunEvent:
-    """``kind`` is ``"sample"`` (with `row`), ``"fault"`` (with `message`) or ``"done"``."""
+    """``kind`` is `RunEventKind.SAMPLE` (with `row`), ``FAULT`` (with `message`) or ``DONE``."""
 
-    kind: str
+    kind: RunEventKind
     row: SampleRow | None = None
     message: str | None = None
 
@@ -68,8 +91,7 @@ class RunSnapshot:
         rad.
     laser_mm : float or None
         The last reading.
-    connection : str
-        ``"connected"``, ``"fault"`` or ``"closed"``.
+    connection : ConnectionState
     done, total : int
         Targets reached of the plan's.
     eta_s : float
@@ -80,15 +102,14 @@ class RunSnapshot:
     finished : bool
     stopped : bool
         Ended by `stop()`.
-    phase : str
-        ``"moving"``, ``"reading"``, ``"finished"``.
+    phase : RunPhase
     """
 
-    reference: np.ndarray | None
-    current: np.ndarray | None
-    joints: np.ndarray | None
+    reference: NDArray[np.int64] | None
+    current: NDArray[np.int64] | None
+    joints: NDArray[np.float64] | None
     laser_mm: float | None
-    connection: str
+    connection: ConnectionState
     done: int
     total: int
     eta_s: float
@@ -97,7 +118,7 @@ class RunSnapshot:
     fault: str | None
     finished: bool
     stopped: bool
-    phase: str
+    phase: RunPhase
 
 
 class SamplingRun:
@@ -115,63 +136,71 @@ class SamplingRun:
         Header comments of a new file.
     laser_period : float, optional
         s between stable-read readings (default the motion loop's cycle).
+
+    Raises
+    ------
+    InputError
+        A sampling plan without an output file.
+    PlanningError
+        A plan made from another robot position.
     """
 
-    def __init__(self, cell, plan, out=None, resume=False, comments=(), laser_period=None):
+    def __init__(self, cell: Cell, plan: Plan, out: str | Path | None = None, resume: bool = False,
+                 comments: Iterable[str] = (), laser_period: float | None = None) -> None:
         if plan.reads_laser and out is None:
             raise InputError("a sampling plan needs an output file")
         if not np.array_equal(plan.start_delta, cell.motion.delta) or (
                 cell.motion.status is not None and not np.array_equal(plan.reference, cell.motion.status.reference)):
-            raise InputError("the plan was made from another robot position; generate it again")
+            raise PlanningError("the plan was made from another robot position; generate it again")
         self.cell = cell
         self.plan = plan
         self.writer = SampleWriter(out, resume=resume, comments=comments) if plan.reads_laser else None
         self.settings = cell.profile.section("sampling")
         self.laser_period = cell.motion.period if laser_period is None else laser_period
-        self.events = queue.Queue()
+        self.events: queue.Queue[RunEvent] = queue.Queue()
         self.done = 0
         self.samples = 0
         self.bad_reads = 0
-        self.fault = None
+        self.fault: str | None = None
         self.finished = False
-        self.phase = "moving"
+        self.phase = RunPhase.MOVING
         self._stop = threading.Event()
         self._finished = threading.Event()
         self._remaining_rows = plan.via_points
-        self._read_times = []
-        self._started = None
+        self._read_times: list[float] = []
+        self._started: float | None = None
         self._thread = threading.Thread(target=self._run, name="sampling-run", daemon=True)
 
     # --- the UI's side ---------------------------------------------------
 
-    def start(self):
+    def start(self) -> SamplingRun:
         self._started = time.monotonic()
         self._thread.start()
         return self
 
-    def stop(self):
+    def stop(self) -> None:
         """Freeze the commanded delta within one cycle and end the run."""
         self._stop.set()
         self.cell.motion.stop()
 
-    def join(self, timeout=None):
+    def join(self, timeout: float | None = None) -> bool:
         """True once the run has finished."""
         return self._finished.wait(timeout)
 
     @property
-    def stopped(self):
+    def stopped(self) -> bool:
         return self._stop.is_set()
 
-    def eta_s(self):
+    def eta_s(self) -> float:
         """Estimated time left, s."""
         period = self.cell.motion.period
         rows = self._remaining_rows - (len(self.plan.segments[self.done]) - self.cell.motion.remaining
-                                       if self.phase == "moving" and self.done < len(self.plan) else 0)
+                                       if self.phase == RunPhase.MOVING and self.done < len(self.plan) else 0)
         left = len(self.plan) - self.done
         read = np.mean(self._read_times) if self._read_times else self.plan.read_s
         return max(0.0, rows * period + (left * read if self.plan.reads_laser else 0.0))
 
-    def snapshot(self):
+    def snapshot(self) -> RunSnapshot:
         """The current `RunSnapshot`."""
         status = self.cell.status()
         return RunSnapshot(
@@ -183,12 +212,12 @@ class SamplingRun:
 
     # --- the run's thread ---------------------------------------------------
 
-    def _check(self):
+    def _check(self) -> None:
         fault = self.cell.fault
         if fault is not None:
             raise fault
 
-    def _move(self, segment):
+    def _move(self, segment: NDArray[np.int64]) -> bool:
         motion = self.cell.motion
         motion.follow(segment)
         next_watch = time.monotonic()
@@ -209,13 +238,13 @@ class SamplingRun:
             raise DeviceError("motion stopped before the pose was reached")
         return True
 
-    def _read(self, target):
+    def _read(self, target: PlanTarget) -> SampleRow | None:
         started = time.monotonic()
         s = self.settings
         result = stable_read(self.cell.read_laser, self.laser_period, s["buffer_size"], s["stable_spread_mm"],
                              s["max_out_of_range"], should_stop=self._stop.is_set)
         self._check()
-        if result.reason == "stopped":
+        if result.reason == ReadReason.STOPPED:
             return None
         self._read_times.append(time.monotonic() - started)
         counts = self.cell.motion.status.current.copy()
@@ -227,40 +256,40 @@ class SamplingRun:
             self.samples += 1
         return row
 
-    def _run(self):
+    def _run(self) -> None:
         try:
             for target, segment in zip(self.plan.targets, self.plan.segments):
-                self.phase = "moving"
+                self.phase = RunPhase.MOVING
                 if not self._move(segment):
                     break
                 self._remaining_rows -= len(segment)
                 if self.plan.reads_laser:
-                    self.phase = "reading"
+                    self.phase = RunPhase.READING
                     row = self._read(target)
                     if row is None:
                         break
-                    self.events.put(RunEvent("sample", row=row))
+                    self.events.put(RunEvent(RunEventKind.SAMPLE, row=row))
                 self.done += 1
         except PlanecalError as exc:
             self.cell.motion.stop()
             self.fault = str(exc)
-            self.events.put(RunEvent("fault", message=self.fault))
+            self.events.put(RunEvent(RunEventKind.FAULT, message=self.fault))
         except Exception as exc:  # a bug must still stop the robot and reach the UI
             self.cell.motion.stop()
             self.fault = f"internal error: {exc!r}"
-            self.events.put(RunEvent("fault", message=self.fault))
+            self.events.put(RunEvent(RunEventKind.FAULT, message=self.fault))
         finally:
             if self.writer is not None:
                 self.writer.close()
-            self.phase = "finished"
+            self.phase = RunPhase.FINISHED
             self.finished = True
-            self.events.put(RunEvent("done", message=self.fault))
+            self.events.put(RunEvent(RunEventKind.DONE, message=self.fault))
             self._finished.set()
 
 
-def run_plan(cell, plan, out=None, **options):
-    """Start a `SamplingRun` of `plan` on `cell` and return it."""
+def run_plan(cell: Cell, plan: Plan, out: str | Path | None = None, **options: Any) -> SamplingRun:
+    """Start a `SamplingRun` of `plan` on `cell` and return it; `options` as `SamplingRun`'s."""
     return SamplingRun(cell, plan, out, **options).start()
 
 
-__all__ = ["RunEvent", "RunSnapshot", "SampleRow", "SamplingRun", "run_plan"]
+__all__ = ["RunEvent", "RunEventKind", "RunPhase", "RunSnapshot", "SampleRow", "SamplingRun", "run_plan"]

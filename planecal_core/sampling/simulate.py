@@ -16,7 +16,7 @@ from ..samples import SampleWriter
 from ..sim.cell import SimCell
 from ..sim.truth import make_truth
 from .laser_read import stable_read
-from .planner import calibration_joints, distance_bias_mm, plan_path
+from .planner import RobotPosition, calibration_joints, distance_bias_mm, plan_path
 
 
 @dataclass
@@ -70,7 +70,7 @@ def simulate_samples(profile, count, out, truth_path=None, seed=0, fixed_distanc
     s = profile.section("sampling")
     at_start = stable_read(cell.laser_reading, 0.0, s["buffer_size"], s["stable_spread_mm"], s["max_out_of_range"])
     bias = distance_bias_mm(profile, cell.current_counts(), at_start.distance_mm)
-    plan = plan_path(profile, cell.reference, cell.delta, "samples" if poses is None else "poses", count,
+    plan = plan_path(profile, RobotPosition(cell.reference, cell.delta), "samples" if poses is None else "poses", count,
                      fixed_distance_mm, random_orientation, planes, seed=seed, distance_bias_mm=bias, poses=poses)
     if truth_path is not None:
         truth.write_json(truth_path)
