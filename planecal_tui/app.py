@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import asyncio
 import signal
+from collections.abc import Iterable
 from pathlib import Path
 
 from textual.app import App, SystemCommand
 from textual.binding import Binding
 
-from planecal_core import load_profile
+from planecal_core import Profile, load_profile
+from planecal_core.profile_search import find_profile
 
 from .screens import AnalysisScreen, OptimizationScreen, ProfileScreen, SamplingScreen
-from .session import Session
+from .session import CellChoice, Session
 
 #: Screens and the function keys that switch to them (no text input uses these).
 SCREENS = (
@@ -71,17 +73,21 @@ class PlanecalApp(App):
             yield SystemCommand(f"{label} screen ({key.upper()})", help_text, lambda m=mode: self.switch_mode(m))
 
 
-def make_app(profile=None, cell=None, profile_dirs=None, save_dir=None, sample_dir=None, samples=None, start=None):
+def make_app(profile: Profile | str | Path | None = None, cell: CellChoice | None = None,
+             profile_dirs: Iterable[str | Path] | None = None, save_dir: str | Path | None = None,
+             sample_dir: str | Path | None = None, samples: str | Path | None = None,
+             start: str | None = None) -> PlanecalApp:
     """Build the app.
 
     Parameters
     ----------
     profile : Profile or str or Path, optional
-        The profile in use at start; without one the profile picker opens.
+        The profile in use at start, or its file or name (``nachi_mc70``);
+        without one the profile picker opens.
     cell : CellChoice, optional
         The cell to connect to (default: the simulated cell).
     profile_dirs : list of Path, optional
-        Folders the picker lists (default: ``profiles/`` and the user's).
+        Folders the picker lists (default: the packaged profiles, ``profiles/`` and the user's).
     save_dir, sample_dir : Path, optional
         Default folders for calibrated profiles and sample files.
     samples : Path, optional
@@ -105,7 +111,7 @@ def make_app(profile=None, cell=None, profile_dirs=None, save_dir=None, sample_d
     if samples is not None:
         session.last_samples = Path(samples)
     if isinstance(profile, (str, Path)):
-        profile = load_profile(profile)
+        profile = load_profile(find_profile(profile))
     if profile is not None:
         session.use_profile(profile)
     if start is None:

@@ -6,39 +6,32 @@ The screens read and set these; the work itself is planecal_core's.
 from __future__ import annotations
 
 import multiprocessing
-import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import SimpleNamespace
+from typing import Any
 
-from planecal_core import DeviceError, PlanecalError, load_profile
-from planecal_core.hal import CYCLE, REPLY_TIMEOUT, open_cell
-from planecal_core.hal.motion_process import real_stderr
-from planecal_core.sampling import plan_for_cell
+from planecal_core import DeviceError, PlanecalError, Profile, load_profile, profile_search
+from planecal_core.hal import CYCLE, REPLY_TIMEOUT, Cell, CellSpec, open_cell
+from planecal_core.sampling import Plan, PlanKind, plan_path, robot_position
+from planecal_core.sim.backend import SimSpec
+from planecal_core.spawning import real_stderr
 
-PROFILE_SUFFIX = ".toml"
 #: The simulated robot answers from a thread of this process, which a busy
 #: machine or a redrawing screen can keep from running for longer than the
 #: real RT system's 100 ms; this longer timeout keeps such pauses from
 #: faulting the demo, while a silenced simulation still faults.
 SIM_REPLY_TIMEOUT = 1.0
+#: How the packaged profiles' folder is shown: where it is depends on the installation.
+PACKAGED = "installed with planecal"
 
 
-def config_dir():
-    """The user's planecal folder: ``$XDG_CONFIG_HOME/planecal`` (``~/.config/planecal``)."""
-    base = os.environ.get("XDG_CONFIG_HOME") or Path.home() / ".config"
-    return Path(base) / "planecal"
-
-
-def default_profile_dirs():
-    """``profiles/`` of the working directory, then the user's config folder."""
-    return [Path("profiles"), config_dir() / "profiles"]
-
-
-def shown(path):
-    """`path` as the operator reads it: absolute ones under the home folder as ``~/...``."""
+def shown(path: Path | str) -> str:
+    """`path` as the operator reads it: a packaged profile by name, absolute ones under the home folder as ``~/...``."""
     path = Path(path)
+    if profile_search.is_packaged(path):
+        relative = path.resolve().relative_to(profile_search.packaged_dir().resolve())
+        return PACKAGED if relative == Path(".") else f"{relative.with_suffix('')} ({PACKAGED})"
     if path.is_absolute() and path.is_relative_to(Path.home()):
         return str(Path("~") / path.relative_to(Path.home()))
     return str(path)
@@ -49,15 +42,15 @@ class ProfileEntry:
     """A profile file found in a profile folder, loaded or with its error."""
 
     path: Path
-    profile: object = None
+    profile: Profile | None = None
     error: str = ""
 
     @property
-    def title(self):
+    def title(self) -> str:
         return self.profile.name if self.profile is not None else "(cannot be loaded)"
 
 
-def find_profiles(dirs):
+def find_profiles(dirs: list[Path]) -> list[ProfileEntry]:
     """Every ``*.toml`` in `dirs`, in order, each loaded (or its error kept).
 
     Parameters
@@ -68,11 +61,11 @@ def find_profiles(dirs):
     -------
     list of ProfileEntry
     """
-    entries = []
+    entries: list[ProfileEntry] = []
     for folder in dirs:
         if not folder.is_dir():
             continue
-        for path in sorted(folder.glob(f"*{PROFILE_SUFFIX}")):
+        for path in sorted(folder.glob(f"*{profile_search.PROFILE_SUFFIX}")):
             try:
                 entries.append(ProfileEntry(path, load_profile(path)))
             except PlanecalError as exc:
@@ -82,17 +75,13 @@ def find_profiles(dirs):
 
 @dataclass(frozen=True)
 class CellChoice:
-    """Which cell the sampling connects to, as the hardware layer's strings.
+    """Which cell the sampling connects to, and how.
 
     Attributes
     ----------
-    robot : str
-        ``sim:SEED`` (the simulated cell and its hidden truth) or
-        ``udp://HOST:PORT?local_port=P`` (the RT system), see
-        `planecal_core.hal.open_cell`.
-    laser : str or None
-        The laser's serial device or ``serial://DEVICE?baud=B``; None for the
-        simulated laser.
+    spec : CellSpec
+        The simulated cell (`SimSpec`, its seed fixing the hidden truth) or
+        the RT system and the laser's port, see `planecal_core.hal.CellSpec`.
     period : float
         The motion loop's cycle, s: 10 ms; shorter only for the simulated
         cell or an emulator on loopback (fast tests).
@@ -104,47 +93,46 @@ class CellChoice:
         None: the simulated cell's seed, or random on the real cell.
     """
 
-    robot: str = "sim:0"
-    laser: str | None = None
+    spec: CellSpec = field(default_factory=lambda: CellSpec(SimSpec(0)))
     period: float = CYCLE
     timeout: float | None = None
     pose_seed: int | None = None
 
     @property
-    def reply_timeout(self):
+    def reply_timeout(self) -> float:
         if self.timeout is not None:
             return self.timeout
         return SIM_REPLY_TIMEOUT if self.simulated else REPLY_TIMEOUT
 
     @property
-    def simulated(self):
-        return self.robot.startswith("sim")
+    def simulated(self) -> bool:
+        return isinstance(self.spec.robot, SimSpec)
 
     @property
-    def seed(self):
+    def seed(self) -> int | None:
         """The simulated cell's seed (None for the real cell or an unseeded simulation)."""
-        text = self.robot.partition(":")[2]
-        return int(text) if self.simulated and text else None
+        robot = self.spec.robot
+        return robot.seed if isinstance(robot, SimSpec) else None
 
     @property
-    def plan_seed(self):
+    def plan_seed(self) -> int | None:
         """Seed of the random poses: `pose_seed`, else the simulated cell's, else None."""
         return self.seed if self.pose_seed is None else self.pose_seed
 
-    def describe(self):
+    def describe(self) -> str:
         if self.simulated:
             return f"simulated cell (seed {'random' if self.seed is None else self.seed})"
-        return f"real cell: RT system {self.robot}, laser on {self.laser}"
+        laser = "its own laser" if self.spec.laser is None else self.spec.laser.name
+        return f"real cell: RT system {self.spec.robot.name}, laser on {laser}"
 
-    def open(self, profile):
+    def open(self, profile: Profile) -> Cell:
         """Open the cell for `profile` (`planecal_core.hal.open_cell`).
 
         Raises
         ------
         InputError, DeviceError
         """
-        return open_cell(profile, robot=self.robot, laser=self.laser, period=self.period,
-                         reply_timeout=self.reply_timeout)
+        return open_cell(profile, self.spec, period=self.period, reply_timeout=self.reply_timeout)
 
 
 @dataclass
@@ -173,78 +161,74 @@ class Session:
         The last subset analysis of `result` (goes into the report).
     """
 
-    profile: object = None
+    profile: Profile | None = None
     cell: CellChoice = field(default_factory=CellChoice)
-    profile_dirs: list = field(default_factory=default_profile_dirs)
-    save_dir: Path = field(default_factory=lambda: config_dir() / "profiles")
+    profile_dirs: list[Path] = field(default_factory=profile_search.profile_dirs)
+    save_dir: Path = field(default_factory=lambda: profile_search.config_dir() / "profiles")
     sample_dir: Path = field(default_factory=Path.cwd)
     last_samples: Path | None = None
     profile_generation: int = 0
-    link: object = None
-    run: object = None
-    result: object = None
-    analysis: object = None
-    _planner: object = None
+    link: Cell | None = None
+    run: Any = None
+    result: Any = None
+    analysis: Any = None
+    _planner: ProcessPoolExecutor | None = None
 
-    def use_profile(self, profile):
+    def use_profile(self, profile: Profile | None) -> None:
         """Make `profile` the one in use; screens notice by `profile_generation`."""
         self.profile = profile
         self.profile_generation += 1
 
     @property
-    def moving(self):
+    def moving(self) -> bool:
         return self.run is not None and not self.run.finished
 
-    def stop(self):
+    def stop(self) -> None:
         """Stop any motion at once: the run's, or the cell's held delta."""
         if self.run is not None:
             self.run.stop()
         if self.link is not None:
             self.link.motion.stop()
 
-    def disconnect(self):
+    def disconnect(self) -> None:
         """Stop, then close the cell (safe to call twice)."""
         self.stop()
         link, self.link, self.run = self.link, None, None
         if link is not None:
             link.close()
 
-    def close(self):
+    def close(self) -> None:
         """Stop and close everything: the cell, then the planner process."""
         self.disconnect()
         if self._planner is not None:
             self._planner.shutdown(cancel_futures=True)
             self._planner = None
 
-    def plan(self, kind, **options):
-        """`plan_for_cell` for the open cell, computed in a process of its own.
+    def plan(self, kind: PlanKind | str, **options: Any) -> Plan:
+        """`plan_path` from where the open cell's robot is, computed in a process of its own.
 
         Planning is up to seconds of numpy; in this process it would share
         the interpreter lock with the motion loop and the screen. The other
-        process gets what the planner reads of the cell: its profile and
-        where the robot is. Blocks: call it from a worker thread.
+        process gets what the planner reads: the profile and the robot's
+        `RobotPosition`. `options` are `plan_path`'s. Blocks: call it from a
+        worker thread.
 
         Raises
         ------
         DeviceError
             No cell, or a faulted one.
-        InputError
+        InputError, PlanningError
             From the planner.
         """
         link = self.link
         if link is None:
             raise DeviceError("not connected to the cell")
-        if link.fault is not None:
-            raise link.fault
-        where = SimpleNamespace(
-            profile=link.profile, fault=None,
-            motion=SimpleNamespace(status=link.motion.status, delta=link.motion.delta.copy(), period=link.motion.period),
-        )
+        position = robot_position(link)
         # Starting the pool starts processes that inherit stderr, which
         # Textual has replaced with a capture that has no file descriptor.
         with real_stderr():
             if self._planner is None:
                 # spawn, not fork: this process has the motion loop's threads.
                 self._planner = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
-            future = self._planner.submit(plan_for_cell, where, kind, **options)
+            future = self._planner.submit(plan_path, link.profile, position, kind, **options)
         return future.result()

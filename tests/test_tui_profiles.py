@@ -6,12 +6,14 @@ import pytest
 from textual.command import CommandList
 from textual.widgets import DataTable, Static
 
-from planecal_core.cli import DEFAULT_ARGV, build_parser
-from planecal_core.cli.tui import cell_from_args
+from planecal_core.cli import DEFAULT_ARGV, build_parser, main
 from planecal_core.errors import InputError
-from planecal_tui import CellChoice, make_app
+from planecal_core.hal import CellSpec, SerialSpec, UdpSpec, connection_settings
+from planecal_core.profile_search import config_dir, find_profile, packaged_dir, profile_dirs
+from planecal_core.sim.backend import SimSpec
+from planecal_tui import CellChoice, command, make_app
+from planecal_tui.command import cell_spec_from_args
 from planecal_tui.screens import OptimizationScreen, ProfileScreen
-from planecal_tui.session import config_dir, default_profile_dirs
 
 from conftest import ROOT
 from tui_support import wait_until
@@ -30,7 +32,7 @@ def folders(tmp_path):
 
 async def test_picker_lists_both_folders_and_uses_the_chosen_profile(folders):
     shipped, user = folders
-    app = make_app(profile_dirs=[shipped, user], cell=CellChoice(robot="sim:7"))
+    app = make_app(profile_dirs=[shipped, user], cell=CellChoice(CellSpec(SimSpec(7))))
     async with app.run_test(size=(100, 30)) as pilot:
         screen = app.screen
         assert isinstance(screen, ProfileScreen)
@@ -57,25 +59,45 @@ async def test_picker_lists_both_folders_and_uses_the_chosen_profile(folders):
 def test_user_folder_follows_xdg(monkeypatch, tmp_path):
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path))
     assert config_dir() == tmp_path / "planecal"
-    assert default_profile_dirs()[1] == tmp_path / "planecal" / "profiles"
+    assert profile_dirs()[-1] == tmp_path / "planecal" / "profiles"
+
+
+async def test_picker_lists_the_packaged_profiles_from_any_folder(monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
+    (tmp_path / "profiles").mkdir()
+    shutil.copy(ROOT / "profiles" / "ur5.toml", tmp_path / "profiles" / "local_ur5.toml")
+    app = make_app(profile="nachi_mc70", start="profiles")
+    async with app.run_test(size=(100, 30)):
+        table = app.screen.query_one("#profiles", DataTable)
+        files = [str(table.get_row_at(i)[1]) for i in range(table.row_count)]
+        packaged = sorted(p.name for p in packaged_dir().glob("*.toml"))
+        assert files == packaged + ["local_ur5.toml"] and "nachi_mc70.toml" in packaged
+        assert str(table.get_row_at(packaged.index("nachi_mc70.toml"))[0]) == "*"  # the profile in use
+        folders = str(app.screen.query_one("#folders", Static).render())
+        assert "installed with planecal" in folders and "profiles" in folders and "(not there yet)" in folders
 
 
 def parse(*argv):
     return build_parser().parse_args(["tui", *argv])
 
 
-def test_cell_arguments():
-    assert cell_from_args(parse()) == CellChoice(robot="sim:0")
-    assert cell_from_args(parse("--sim", "5")).describe() == "simulated cell (seed 5)"
-    real = cell_from_args(parse("--rt", "10.0.0.2:5000", "--laser", "/dev/ttyUSB0"))
-    assert (real.simulated, real.robot, real.laser) == (False, "udp://10.0.0.2:5000", "/dev/ttyUSB0")
+def test_cell_arguments(mc70):
+    assert cell_spec_from_args(parse()) == CellSpec(SimSpec(0))
+    assert CellChoice(cell_spec_from_args(parse("--sim", "5"))).describe() == "simulated cell (seed 5)"
+    real = CellChoice(cell_spec_from_args(parse("--rt", "10.0.0.2:5000", "--laser", "/dev/ttyUSB0")))
+    assert (real.simulated, real.spec.robot, real.spec.laser) == (False, UdpSpec("10.0.0.2", 5000),
+                                                                  SerialSpec("/dev/ttyUSB0"))
     assert "RT system udp://10.0.0.2:5000, laser on /dev/ttyUSB0" in real.describe()
+    # The profile's [connection] gives what the arguments leave out.
+    assert cell_spec_from_args(parse("--rt", "10.0.0.2"), connection_settings(mc70)) == CellSpec(
+        UdpSpec("10.0.0.2", 5555, 5556), SerialSpec("/dev/ttyUSB0", 115200))
     with pytest.raises(InputError, match="port: expected an integer"):
-        cell_from_args(parse("--rt", "host:99999", "--laser", "/dev/ttyUSB0"))
+        cell_spec_from_args(parse("--rt", "host:99999", "--laser", "/dev/ttyUSB0"))
     with pytest.raises(InputError, match="--laser"):
-        cell_from_args(parse("--rt", "10.0.0.2"))
+        cell_spec_from_args(parse("--rt", "10.0.0.2"))
     with pytest.raises(InputError, match="only with --rt"):
-        cell_from_args(parse("--laser", "/dev/ttyUSB0"))
+        cell_spec_from_args(parse("--laser", "/dev/ttyUSB0"))
 
 
 @pytest.mark.parametrize("argv, expected", [
@@ -102,7 +124,12 @@ async def test_command_palette_switches_screens():
         assert isinstance(app.screen, OptimizationScreen)
 
 
-def test_planecal_without_arguments_opens_the_tui_on_the_simulated_cell():
-    args = build_parser().parse_args(list(DEFAULT_ARGV))
-    assert args.command == "tui" and args.profile == "profiles/nachi_mc70.toml"
-    assert cell_from_args(args).simulated
+def test_planecal_without_arguments_opens_the_tui_on_the_simulated_cell(monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)  # the packaged profile, from any folder
+    seen = []
+    monkeypatch.setattr(command, "run", lambda args: seen.append(args) or 0)
+    assert main([]) == 0
+    (args,) = seen
+    assert (args.command, DEFAULT_ARGV[:3]) == ("tui", ("tui", "--profile", "nachi_mc70"))
+    assert args.profile == find_profile("nachi_mc70") == packaged_dir() / "nachi_mc70.toml"
+    assert cell_spec_from_args(args) == CellSpec(SimSpec(0))

@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import tomllib
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -20,7 +21,9 @@ import tomli_w
 from textual.widgets import Checkbox, Input, RadioSet
 
 from planecal_core import load_profile, load_samples
+from planecal_core.hal import CellSpec, SerialSpec, UdpSpec
 from planecal_core.sim import CellTruth
+from planecal_core.sim.backend import SimSpec
 from planecal_tui import CellChoice, make_app
 from planecal_tui.screens import OptimizationScreen, PathDialog, SamplingScreen
 from planecal_tui.widgets import CellSettings, CellState, SampleTable
@@ -40,7 +43,7 @@ def fast_profile(tmp_path, name="nachi_mc70.toml"):
 
 
 def sim_app(tmp_path, seed=11, name="nachi_mc70.toml"):
-    return make_app(profile=fast_profile(tmp_path, name), cell=CellChoice(f"sim:{seed}"),
+    return make_app(profile=fast_profile(tmp_path, name), cell=CellChoice(CellSpec(SimSpec(seed))),
                     sample_dir=tmp_path, save_dir=tmp_path)
 
 
@@ -100,8 +103,8 @@ def emulated_cell(tmp_path):
         stdout=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         lines = dict(server.stdout.readline().strip().split(": ", 1) for _ in range(2))
-        yield profile, CellChoice(f"{lines['rt']}?local_port=0", f"serial://{lines['laser']}?baud=115200&timeout_ms=1000",
-                                  period=FAST, timeout=1.0, pose_seed=3), truth
+        cell = CellSpec(replace(UdpSpec.parse(lines["rt"]), local_port=0), SerialSpec(lines["laser"], timeout=1.0))
+        yield profile, CellChoice(cell, period=FAST, timeout=1.0, pose_seed=3), truth
     finally:
         server.terminate()
         server.wait(10)

@@ -10,6 +10,8 @@ import sys
 
 import pytest
 
+from planecal_core.hal import CellSpec
+from planecal_core.sim.backend import SimSpec
 from planecal_tui import CellChoice, make_app
 from planecal_tui.screens.sampling import POLL_PERIOD
 
@@ -64,7 +66,7 @@ def test_optimization(snap_compare, home, size, tab):
 @pytest.mark.parametrize("tab, size", [("live", (80, 24)), ("live", (120, 40)), ("settings", (80, 24))],
                          ids=lambda v: f"{v[0]}x{v[1]}" if isinstance(v, tuple) else v)
 def test_sampling(snap_compare, home, size, tab):
-    app = make_app(profile="profiles/nachi_mc70.toml", cell=CellChoice("sim:3"))
+    app = make_app(profile="profiles/nachi_mc70.toml", cell=CellChoice(CellSpec(SimSpec(3))))
 
     async def connect(pilot):
         await wait_until(pilot, lambda: pilot.app.session.link is not None, "the simulated cell")

@@ -1,6 +1,8 @@
-"""The profile picker: the profiles of ``profiles/`` and the user's folder."""
+"""The profile picker: the packaged profiles, those of ``profiles/`` and of the user's folder."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 from rich.text import Text
@@ -10,7 +12,7 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 
 from ..css import stylesheet
-from ..session import find_profiles, shown
+from ..session import ProfileEntry, find_profiles, shown
 
 
 class ProfileScreen(Screen):
@@ -54,9 +56,11 @@ class ProfileScreen(Screen):
             self.query_one("#details", Static).update("No profiles found in the folders listed.")
         self._show_cell()
 
-    def _marker(self, entry):
+    def _marker(self, entry: ProfileEntry) -> str:
         current = self.app.session.profile
-        return "*" if current is not None and entry.path == getattr(current, "path", None) else ""
+        path = None if current is None else current.path
+        # One file may be named relative or absolute (./profiles is the packaged folder in a checkout).
+        return "*" if path is not None and entry.path.resolve() == Path(path).resolve() else ""
 
     def _show_cell(self):
         text = Text("Cell: ", style="bold")

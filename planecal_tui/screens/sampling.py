@@ -22,6 +22,7 @@ from textual.widgets import (Button, Checkbox, Footer, Header, Input, Label, Rad
 from textual.worker import WorkerState
 
 from planecal_core import PlanecalError
+from planecal_core.hal import connection_settings
 from planecal_core.sampling import parse_planes, run_plan
 
 from ..css import stylesheet
@@ -113,7 +114,7 @@ class SamplingScreen(Screen):
         if profile is None:
             self._say("Choose a profile first (F2).", error=True)
             return
-        self.query_one(CellSettings).fill(self.app.session.cell, profile.section("connection"))
+        self.query_one(CellSettings).fill(self.app.session.cell, connection_settings(profile))
         self._connect(self.app.session.cell)
 
     # -- connection -----------------------------------------------------------

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from rich.text import Text
+from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
 from textual.message import Message
 from textual.widgets import Button, Checkbox, Input, Label, Static
 
-from planecal_core.hal import parse_laser_spec, parse_robot_spec
+from planecal_core import PlanecalError
+from planecal_core.hal import CellSpec, ConnectionSettings, SerialSpec, UdpSpec
+from planecal_core.sim.backend import SimSpec
 
 from ..css import stylesheet
 from ..fields import FieldError, read_number
@@ -31,14 +34,14 @@ class CellSettings(Vertical):
     class Connect(Message):
         """The operator asks to (re)connect to `choice`."""
 
-        def __init__(self, choice):
+        def __init__(self, choice: CellChoice) -> None:
             super().__init__()
             self.choice = choice
 
     class LaserTest(Message):
         """The operator asks for one laser reading."""
 
-    def compose(self):
+    def compose(self) -> ComposeResult:
         yield Checkbox("Simulated cell", value=True, id="simulated", compact=True)
         for key, label in FIELDS:
             with Horizontal(classes="row"):
@@ -49,28 +52,29 @@ class CellSettings(Vertical):
             yield Button("Laser read test", id="laser-test", compact=True)
         yield Static("", id="settings-result")
 
-    def fill(self, choice, connection):
+    def fill(self, choice: CellChoice, connection: ConnectionSettings) -> None:
         """Show `choice`, the profile's ``[connection]`` filling what it leaves open.
 
         Parameters
         ----------
         choice : CellChoice
-        connection : dict
+        connection : ConnectionSettings
             The profile's ``[connection]`` section.
         """
-        values = {k: str(connection[k]) for k in ("rt_host", "rt_port", "local_port", "laser_port", "laser_baud")}
+        values = {k: str(getattr(connection, k)) for k in ("rt_host", "rt_port", "local_port", "laser_port",
+                                                             "laser_baud")}
         values["seed"] = "" if choice.seed is None else str(choice.seed)
-        if not choice.simulated:
-            robot = parse_robot_spec(choice.robot)
-            laser = parse_laser_spec(choice.laser)
-            values.update(rt_host=robot.host, rt_port=str(robot.port), local_port=str(robot.local_port),
-                          laser_port=laser.url, laser_baud=str(laser.baud))
+        robot, laser = choice.spec.robot, choice.spec.laser
+        if isinstance(robot, UdpSpec):
+            values.update(rt_host=robot.host, rt_port=str(robot.port), local_port=str(robot.local_port))
+        if laser is not None:
+            values.update(laser_port=laser.device, laser_baud=str(laser.baud))
         for key, value in values.items():
             self.query_one(f"#{key}", Input).value = value
         self.query_one("#simulated", Checkbox).value = choice.simulated
         self._enable()
 
-    def choice(self, period):
+    def choice(self, period: float) -> CellChoice:
         """The `CellChoice` the fields describe.
 
         Raises
@@ -79,10 +83,10 @@ class CellSettings(Vertical):
         """
         field = self.query_one
         if field("#simulated", Checkbox).value:
-            seed = field("#seed", Input).value.strip()
-            if seed:
-                read_number(field("#seed", Input), "Seed", "a whole number >= 0", int, lambda v: v >= 0)
-            return CellChoice(robot=f"sim:{seed}" if seed else "sim", period=period)
+            seed = None
+            if field("#seed", Input).value.strip():
+                seed = read_number(field("#seed", Input), "Seed", "a whole number >= 0", int, lambda v: v >= 0)
+            return CellChoice(CellSpec(SimSpec(seed)), period=period)
         host = field("#rt_host", Input).value.strip()
         laser = field("#laser_port", Input).value.strip()
         if not host:
@@ -94,23 +98,25 @@ class CellSettings(Vertical):
         local_port = read_number(field("#local_port", Input), "Local port", "a port from 0 (any free one) to 65535",
                                  int, lambda v: 0 <= v < 65536)
         baud = read_number(field("#laser_baud", Input), "Baud", "a positive whole number", int, lambda v: v > 0)
-        # A pyserial URL (socket://, rfc2217://) carries its own options.
-        laser = laser if "://" in laser else f"serial://{laser}?baud={baud}"
-        return CellChoice(robot=f"udp://{host}:{rt_port}?local_port={local_port}", laser=laser)
+        try:
+            # A pyserial URL (socket://, rfc2217://) carries its own options.
+            return CellChoice(CellSpec(UdpSpec(host, rt_port, local_port), SerialSpec.parse(laser, baud)))
+        except PlanecalError as exc:
+            raise FieldError(str(exc)) from None
 
-    def say(self, text):
+    def say(self, text: str) -> None:
         self.query_one("#settings-result", Static).update(Text(text))
 
-    def _enable(self):
+    def _enable(self) -> None:
         simulated = self.query_one("#simulated", Checkbox).value
         for key, _ in FIELDS:
             self.query_one(f"#{key}", Input).disabled = simulated != (key == "seed")
 
-    def on_checkbox_changed(self, event):
+    def on_checkbox_changed(self, event: Checkbox.Changed) -> None:
         event.stop()
         self._enable()
 
-    def on_button_pressed(self, event):
+    def on_button_pressed(self, event: Button.Pressed) -> None:
         event.stop()
         if event.button.id == "laser-test":
             self.post_message(self.LaserTest())
