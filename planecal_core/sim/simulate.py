@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from ..encoder import counts_from_joints
 from ..samples import SampleWriter
 from ..sampling.laser_read import stable_read
-from ..sampling.planner import Plan, calibration_joints, distance_bias_mm, plan_path
+from ..sampling.planner import Plan, RobotPosition, calibration_joints, distance_bias_mm, plan_path
 from ..truth import CellTruth, save_truth
 from .cell import SimCell
 from .truth import make_truth
@@ -85,7 +85,7 @@ def simulate_samples(profile: Profile, count: int, out: str | Path, truth_path: 
     s = profile.sampling
     at_start = stable_read(cell.laser_reading, 0.0, s.buffer_size, s.stable_spread_mm, s.max_out_of_range)
     bias = distance_bias_mm(profile, cell.current_counts(), at_start.distance_mm)
-    plan = plan_path(profile, cell.reference, cell.delta, "samples" if poses is None else "poses", count,
+    plan = plan_path(profile, RobotPosition(cell.reference, cell.delta), "samples" if poses is None else "poses", count,
                      fixed_distance_mm, random_orientation, planes, seed=seed, distance_bias_mm=bias, poses=poses)
     if truth_path is not None:
         save_truth(truth, truth_path)
