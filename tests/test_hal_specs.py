@@ -91,4 +91,4 @@ def test_command_line_options_take_the_profile_connection_for_what_they_leave_ou
 ])
 def test_bad_command_line_options_are_named(options, expected):
     with pytest.raises(InputError, match=expected):
-        CellSpec.from_options(**options)
+        CellSpec.from_options(ConnectionSection(), **options)
