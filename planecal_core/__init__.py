@@ -4,37 +4,43 @@ The public API::
 
     profile = load_profile("profiles/nachi_mc70.toml")
     samples = load_samples("samples.txt", profile)
-    result = calibrate(profile, samples)
+    result = calibrate(profile, samples)   # options=replace(solver_options(profile), ...)
     result.to_dict()
     poses = load_poses("poses.txt", profile)   # .counts, .planes: poses to sample
     profile.sampling.buffer_size, profile.planes[0].n_tilde   # frozen sections, plates
     truth = load_truth("truth.json")           # a cell's hidden truth (simulated cell)
 """
 
-from .calibration import CalibrationResult, calibrate
+from .calibration import CalibrationResult, calibrate, solver_options
 from .encoder import counts_from_joints, joints_from_counts
-from .errors import DeviceError, InputError, ModelError, PlanecalError
+from .errors import DeviceError, FitError, InputError, ModelError, PlanecalError, PlanningError
 from .kinematics import flange2base, flange2base_transforms, geometric_jacobians
-from .model import ParameterLayout, SystemModel, actuators_from_counts
+from .model import Parameter, ParameterKind, ParameterLayout, SystemModel, actuators_from_counts
 from .plane import Plate, distances_to_plane, n_tilde_from_point_normal, point_normal_from_n_tilde
 from .profile import Profile, load_profile, save_profile
 from .samples import PoseSet, SampleSet, SampleWriter, load_poses, load_samples, save_poses
 from .sensor import beam_from_phi
+from .solver import SolverOptions
 from .truth import CellTruth, load_truth, save_truth
 
 __all__ = [
     "CalibrationResult",
     "CellTruth",
     "DeviceError",
+    "FitError",
     "InputError",
     "ModelError",
+    "Parameter",
+    "ParameterKind",
     "ParameterLayout",
     "PlanecalError",
+    "PlanningError",
     "Plate",
     "PoseSet",
     "Profile",
     "SampleSet",
     "SampleWriter",
+    "SolverOptions",
     "SystemModel",
     "actuators_from_counts",
     "beam_from_phi",
@@ -54,4 +60,5 @@ __all__ = [
     "save_poses",
     "save_profile",
     "save_truth",
+    "solver_options",
 ]
