@@ -8,9 +8,11 @@ coupling matrix taking actuator angles to joint angles.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 
-def joints_from_counts(counts, zero, gain, coupling):
+def joints_from_counts(counts: ArrayLike, zero: NDArray[np.float64], gain: NDArray[np.float64],
+                       coupling: NDArray[np.float64]) -> NDArray[np.float64]:
     """Joint angles from encoder counts (seed eq. 6.2 with coupling, 6.4.1).
 
     Parameters
@@ -31,7 +33,8 @@ def joints_from_counts(counts, zero, gain, coupling):
     return actuators @ coupling.T
 
 
-def counts_from_joints(qs, zero, gain, coupling):
+def counts_from_joints(qs: ArrayLike, zero: NDArray[np.float64], gain: NDArray[np.float64],
+                       coupling: NDArray[np.float64]) -> NDArray[np.float64]:
     """Encoder counts (as floats) for joint angles; inverse of `joints_from_counts`.
 
     ``counts = gain * (C^-1 q) + zero`` (seed 6.4.1).

@@ -8,12 +8,14 @@ seed pose keeps it close to where the robot already is.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .kinematics import geometric_jacobians, link2base_transforms
 from .model import beams_from_joints
 
 
-def beam_in_base(dh, q, sensor_origin, beam):
+def beam_in_base(dh: NDArray[np.float64], q: ArrayLike, sensor_origin: NDArray[np.float64],
+                 beam: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Beam origin and direction in the base frame for one joint vector.
 
     Parameters
@@ -34,8 +36,10 @@ def beam_in_base(dh, q, sensor_origin, beam):
     return origins[0], directions[0]
 
 
-def joints_for_beam(dh, sensor_origin, beam, origin_target, beam_target, q_seed, limits=None,
-                    tolerance=1e-9, max_iterations=100):
+def joints_for_beam(dh: NDArray[np.float64], sensor_origin: NDArray[np.float64], beam: NDArray[np.float64],
+                    origin_target: NDArray[np.float64], beam_target: NDArray[np.float64], q_seed: ArrayLike,
+                    limits: NDArray[np.float64] | None = None,
+                    tolerance: float = 1e-9, max_iterations: int = 100) -> NDArray[np.float64] | None:
     """Joint angles that put the beam origin at a point, pointing along a direction.
 
     Damped least squares on the geometric Jacobian (Nakamura-Hanafusa), from

@@ -8,13 +8,14 @@ is the joint's fixed angle offset: joint i turns by ``q_i + theta_i``
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .transforms import cross, dh_transforms
 
 D, A, ALPHA, THETA = range(4)
 
 
-def link2base_transforms(dh, qs):
+def link2base_transforms(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
     """Frames of every link in the base frame.
 
     Parameters
@@ -47,7 +48,7 @@ def link2base_transforms(dh, qs):
     return frames
 
 
-def flange2base_transforms(dh, qs):
+def flange2base_transforms(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
     """Flange pose in the base frame for a batch of joint vectors (eq. 6.1).
 
     Parameters
@@ -62,7 +63,7 @@ def flange2base_transforms(dh, qs):
     return link2base_transforms(dh, qs)[:, -1]
 
 
-def flange2base(dh, q):
+def flange2base(dh: NDArray[np.float64], q: ArrayLike) -> NDArray[np.float64]:
     """Flange pose in the base frame for one joint vector (eq. 6.1).
 
     Parameters
@@ -77,7 +78,7 @@ def flange2base(dh, q):
     return flange2base_transforms(dh, np.asarray(q, dtype=float)[None, :])[0]
 
 
-def joint_axes(frames):
+def joint_axes(frames: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Axis directions and points of every joint in the base frame.
 
     Joint i turns about the z axis of frame i-1 (standard DH).
@@ -97,7 +98,7 @@ def joint_axes(frames):
     return frames[:, :-1, :3, 2], frames[:, :-1, :3, 3]
 
 
-def geometric_jacobians(dh, qs):
+def geometric_jacobians(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
     """Geometric manipulator Jacobian of the flange, base frame (seed 6.2.2).
 
     Column i is ``[z_i x (o_flange - o_i); z_i]`` so that

@@ -21,13 +21,21 @@ from __future__ import annotations
 import csv
 import io
 import os
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Self, SupportsInt
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .encoder import joints_from_counts
 from .errors import InputError
+
+if TYPE_CHECKING:
+    from types import TracebackType
+
+    from .profile import Profile
 
 COLUMNS = ("q1", "q2", "q3", "q4", "q5", "q6", "Dm")
 POSE_COLUMNS = ("q1", "q2", "q3", "q4", "q5", "q6", "plane")
@@ -55,23 +63,23 @@ class SampleSet:
         Rows excluded, each naming its file and line.
     """
 
-    counts: np.ndarray
-    distances: np.ndarray
-    planes: np.ndarray
-    rows: np.ndarray
-    bad_read_rows: list = field(default_factory=list)
-    warnings: list = field(default_factory=list)
+    counts: NDArray[np.int64]
+    distances: NDArray[np.float64]
+    planes: NDArray[np.intp]
+    rows: NDArray[np.intp]
+    bad_read_rows: list[int] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
     path: Path | None = None
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self.distances)
 
     @property
-    def bad_reads(self):
+    def bad_reads(self) -> int:
         """Number of bad reads (``Dm = 0``) in the file."""
         return len(self.bad_read_rows)
 
-    def subset(self, index):
+    def subset(self, index: NDArray[np.intp] | NDArray[np.bool_]) -> SampleSet:
         """The samples at `index` (an integer array or boolean mask)."""
         return SampleSet(
             self.counts[index], self.distances[index], self.planes[index], self.rows[index],
@@ -79,13 +87,13 @@ class SampleSet:
         )
 
 
-def _split(line, is_csv):
+def _split(line: str, is_csv: bool) -> list[str]:
     if is_csv:
         return next(csv.reader([line]))
     return line.split()
 
 
-def _parse_header(fields, where):
+def _parse_header(fields: Sequence[str], where: str) -> bool:
     names = [f.strip() for f in fields]
     lowered = [n.lower() for n in names]
     expected = [c.lower() for c in COLUMNS]
@@ -94,7 +102,7 @@ def _parse_header(fields, where):
     return len(names) == 8
 
 
-def _read_text(path, what):
+def _read_text(path: Path, what: str) -> str:
     try:
         return path.read_text(encoding="utf-8")
     except OSError as exc:
@@ -103,8 +111,8 @@ def _read_text(path, what):
         raise InputError(f"{path}: not a text {what}") from None
 
 
-def _parse_counts(fields, where):
-    counts = []
+def _parse_counts(fields: Sequence[str], where: str) -> list[int]:
+    counts: list[int] = []
     for col in range(6):
         value = fields[col].strip()
         try:
@@ -116,7 +124,7 @@ def _parse_counts(fields, where):
     return counts
 
 
-def _parse_plane(text, where, column, n_planes):
+def _parse_plane(text: str, where: str, column: int, n_planes: int | None) -> int:
     """1-based plane number of a field, checked against `n_planes` (None: unchecked)."""
     value = text.strip()
     try:
@@ -129,7 +137,7 @@ def _parse_plane(text, where, column, n_planes):
     return plane
 
 
-def load_samples(path, profile=None):
+def load_samples(path: str | Path, profile: Profile | None = None) -> SampleSet:
     """Load a sample file.
 
     Parameters
@@ -153,12 +161,17 @@ def load_samples(path, profile=None):
     return samples_from_text(_read_text(path, "sample file"), path, profile)
 
 
-def samples_from_text(text, path, profile=None):
+def samples_from_text(text: str, path: str | Path, profile: Profile | None = None) -> SampleSet:
     """Parse the text of a sample file; see `load_samples`."""
     is_csv = Path(path).suffix.lower() == ".csv"
     n_planes = len(profile.planes) if profile is not None else None
-    has_plane = None
-    counts, distances, planes, rows, bad, warnings = [], [], [], [], [], []
+    has_plane: bool | None = None
+    counts: list[list[int]] = []
+    distances: list[float] = []
+    planes: list[int] = []
+    rows: list[int] = []
+    bad: list[int] = []
+    warnings: list[str] = []
     data_row = 0
     for lineno, line in enumerate(io.StringIO(text), start=1):
         stripped = line.strip()
@@ -205,7 +218,7 @@ def samples_from_text(text, path, profile=None):
     return samples
 
 
-def _beyond_limits(counts, profile):
+def _beyond_limits(counts: NDArray[np.int64], profile: Profile) -> list[tuple[int, str]]:
     """Rows of `counts` (shape (n, 6)) far outside the joint limits, each with a message of its first such joint.
 
     Returns
@@ -215,7 +228,7 @@ def _beyond_limits(counts, profile):
     """
     qs = joints_from_counts(counts, profile.zero, profile.gain, profile.coupling)
     outside = (qs < profile.joint_limits[:, 0] - LIMIT_MARGIN) | (qs > profile.joint_limits[:, 1] + LIMIT_MARGIN)
-    found = []
+    found: list[tuple[int, str]] = []
     for i in np.flatnonzero(outside.any(axis=1)):
         j = int(np.flatnonzero(outside[i])[0])
         lo_deg, hi_deg = np.degrees(profile.joint_limits[j])
@@ -224,7 +237,7 @@ def _beyond_limits(counts, profile):
     return found
 
 
-def _exclude_beyond_limits(samples, profile, text):
+def _exclude_beyond_limits(samples: SampleSet, profile: Profile, text: str) -> SampleSet:
     beyond = _beyond_limits(samples.counts, profile)
     if not beyond:
         return samples
@@ -239,9 +252,10 @@ def _exclude_beyond_limits(samples, profile, text):
     return kept
 
 
-def _line_numbers(text):
+def _line_numbers(text: str) -> dict[int, int]:
     """Map 1-based data rows to 1-based line numbers."""
-    out, seen_header, row = {}, False, 0
+    out: dict[int, int] = {}
+    seen_header, row = False, 0
     for lineno, line in enumerate(io.StringIO(text), start=1):
         s = line.strip()
         if not s or s.startswith("#"):
@@ -270,21 +284,21 @@ class PoseSet:
     path : Path or None
     """
 
-    counts: np.ndarray
-    planes: np.ndarray
-    lines: np.ndarray
-    warnings: list = field(default_factory=list)
+    counts: NDArray[np.int64]
+    planes: NDArray[np.intp]
+    lines: NDArray[np.intp]
+    warnings: list[str] = field(default_factory=list)
     path: Path | None = None
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self.planes)
 
-    def where(self, i):
+    def where(self, i: int) -> str:
         """``file:line`` of pose `i` (0-based)."""
         return f"{self.path}:{self.lines[i]}"
 
 
-def load_poses(path, profile):
+def load_poses(path: str | Path, profile: Profile) -> PoseSet:
     """Load the poses of a pose file, or of a sample file with its readings ignored.
 
     A pose file has the header ``q1 q2 q3 q4 q5 q6 plane`` (see `save_poses`).
@@ -311,8 +325,10 @@ def load_poses(path, profile):
     path = Path(path)
     text = _read_text(path, "pose file")
     is_csv = path.suffix.lower() == ".csv"
-    header = None
-    counts, planes, lines = [], [], []
+    header: list[str] | None = None
+    counts: list[list[int]] = []
+    planes: list[int] = []
+    lines: list[int] = []
     for lineno, line in enumerate(io.StringIO(text), start=1):
         stripped = line.strip()
         if not stripped or stripped.startswith("#"):
@@ -345,7 +361,7 @@ def load_poses(path, profile):
     return poses
 
 
-def _poses_of_samples(text, path, profile):
+def _poses_of_samples(text: str, path: Path, profile: Profile) -> PoseSet:
     samples = samples_from_text(text, path, profile)
     if not len(samples):
         raise InputError(f"{path}: no poses in the file (no sample with a reading)")
@@ -354,7 +370,8 @@ def _poses_of_samples(text, path, profile):
                    list(samples.warnings), path)
 
 
-def save_poses(path, counts, planes, comments=()):
+def save_poses(path: str | Path, counts: Iterable[Iterable[SupportsInt]], planes: Iterable[SupportsInt],
+               comments: Iterable[str] = ()) -> None:
     """Write a pose file (text, or CSV for a ``.csv`` path).
 
     Parameters
@@ -380,7 +397,8 @@ def save_poses(path, counts, planes, comments=()):
         raise InputError(f"{path}: cannot write pose file: {exc.strerror or exc}") from None
 
 
-def format_row(counts, distance_mm, plane=None, is_csv=False):
+def format_row(counts: Iterable[SupportsInt], distance_mm: float | None, plane: int | None = None,
+               is_csv: bool = False) -> str:
     """One data line of a sample file.
 
     Parameters
@@ -396,7 +414,7 @@ def format_row(counts, distance_mm, plane=None, is_csv=False):
     return ("," if is_csv else "\t").join(fields) + "\n"
 
 
-def header_line(is_csv=False):
+def header_line(is_csv: bool = False) -> str:
     return ("," if is_csv else "\t").join(COLUMNS + ("plane",)) + "\n"
 
 
@@ -415,7 +433,7 @@ class SampleWriter:
         Lines written as ``# ...`` after the header of a new file.
     """
 
-    def __init__(self, path, resume=False, comments=()):
+    def __init__(self, path: str | Path, resume: bool = False, comments: Iterable[str] = ()) -> None:
         self.path = Path(path)
         self.is_csv = self.path.suffix.lower() == ".csv"
         self.rows_before = 0
@@ -429,13 +447,13 @@ class SampleWriter:
             self.rows_before = len(existing) + existing.bad_reads
             self.with_plane = self._has_plane_column()
         try:
-            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+            self._fd: int | None = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         except OSError as exc:
             raise InputError(f"{self.path}: cannot write sample file: {exc.strerror}") from None
         if not exists:
             self._write(header_line(self.is_csv) + "".join(f"# {c}\n" for c in comments))
 
-    def _mend_last_line(self):
+    def _mend_last_line(self) -> None:
         """End the file with a newline, cutting a last row torn by a killed writer."""
         data = self.path.read_bytes()
         if data.endswith(b"\n"):
@@ -449,30 +467,32 @@ class SampleWriter:
             with open(self.path, "ab") as f:
                 f.write(b"\n")
 
-    def _has_plane_column(self):
+    def _has_plane_column(self) -> bool:
         with open(self.path, encoding="utf-8") as f:
             for line in f:
                 if line.strip() and not line.lstrip().startswith("#"):
                     return len(_split(line.strip(), self.is_csv)) == 8
         return True
 
-    def _write(self, text):
+    def _write(self, text: str) -> None:
+        assert self._fd is not None, "write after close"
         os.write(self._fd, text.encode("utf-8"))
         os.fsync(self._fd)
 
-    def append(self, counts, distance_mm, plane=1):
+    def append(self, counts: Iterable[SupportsInt], distance_mm: float | None, plane: int = 1) -> None:
         """Write one sample (``distance_mm`` None or 0 for a bad read) and flush it."""
         if not self.with_plane and plane != 1:
             raise InputError(f"{self.path}: has no plane column, cannot record a sample of plane {plane}")
         self._write(format_row(counts, distance_mm, plane if self.with_plane else None, self.is_csv))
 
-    def close(self):
+    def close(self) -> None:
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
 
-    def __enter__(self):
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 traceback: TracebackType | None) -> None:
         self.close()

@@ -21,7 +21,7 @@ from enum import Enum
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError
 
@@ -87,7 +87,7 @@ MILLIMETRES = Convert(_mm_to_m, _m_to_mm)
 UNIT_VECTOR = Convert(_unit, _identity)
 
 
-def readonly(value: Any) -> NDArray[np.float64]:
+def readonly(value: ArrayLike) -> NDArray[np.float64]:
     """A read-only float copy of an array.
 
     Parameters
@@ -350,7 +350,8 @@ def parse_value(spec: Key, where: str, value: Any, problems: Problems) -> Any:
         if not isinstance(value, list) or not value:
             return problems.add(where, f"expected one or more tables ([[{where}]])")
         record = spec.record
-        parsed = [parse_value(Key(Kind.TABLE, record=record), f"{where}[{i}]", t, problems) for i, t in enumerate(value)]
+        parsed = [parse_value(Key(Kind.TABLE, record=record), f"{where}[{i}]", t, problems)
+                  for i, t in enumerate(value)]
         return INVALID if any(p is INVALID for p in parsed) else tuple(parsed)
     if kind in (Kind.ARRAY, Kind.INTEGERS):
         shape = _shape_of(value)

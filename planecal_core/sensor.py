@@ -7,10 +7,13 @@ two angles ``phi = (phi_y, phi_z)``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
+from numpy.typing import NDArray
 
 
-def beam_from_phi(phi):
+def beam_from_phi(phi: NDArray[np.float64] | Sequence[float]) -> NDArray[np.float64]:
     """Unit beam direction in the flange frame (seed eq. 6.7).
 
     ``z = [cos(pz) sin(py), sin(pz) sin(py), cos(py)]``.
@@ -28,7 +31,7 @@ def beam_from_phi(phi):
     return np.array([np.cos(pz) * np.sin(py), np.sin(pz) * np.sin(py), np.cos(py)])
 
 
-def beam_derivative_from_phi(phi):
+def beam_derivative_from_phi(phi: NDArray[np.float64] | Sequence[float]) -> NDArray[np.float64]:
     """Derivative of the beam direction with respect to ``phi`` (seed 6.2.2).
 
     Parameters

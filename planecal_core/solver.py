@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -129,7 +129,10 @@ class Unidentifiable:
         return f"{self.name} is not identifiable from these data{with_}; it is left at its initial value"
 
 
-def _take(a: NDArray[Any], mask: NDArray[np.bool_], axis: int = 0) -> NDArray[Any]:
+_Scalar = TypeVar("_Scalar", bound=np.generic)
+
+
+def _take(a: NDArray[_Scalar], mask: NDArray[np.bool_], axis: int = 0) -> NDArray[_Scalar]:
     """`a` where `mask` holds, along `axis`; `a` itself when it holds everywhere (no copy)."""
     if mask.all():
         return a

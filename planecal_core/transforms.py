@@ -7,9 +7,10 @@ sample axis and follow numpy broadcasting.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 
-def cross(a, b):
+def cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Cross products along the last axis, ``a x b``.
 
     `numpy.cross` spends more time checking axes than multiplying on the
@@ -28,7 +29,7 @@ def cross(a, b):
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
-def rot_y(angle):
+def rot_y(angle: float) -> NDArray[np.float64]:
     """Rotation about the y axis (seed appendix B).
 
     Parameters
@@ -43,7 +44,7 @@ def rot_y(angle):
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def rot_z(angle):
+def rot_z(angle: float) -> NDArray[np.float64]:
     """Rotation about the z axis (seed appendix B).
 
     Parameters
@@ -58,7 +59,7 @@ def rot_z(angle):
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def rot_x(angle):
+def rot_x(angle: float) -> NDArray[np.float64]:
     """Rotation about the x axis (seed appendix B).
 
     Parameters
@@ -73,7 +74,7 @@ def rot_x(angle):
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
-def dh_transforms(d, a, alpha, theta):
+def dh_transforms(d: ArrayLike, a: ArrayLike, alpha: ArrayLike, theta: ArrayLike) -> NDArray[np.float64]:
     """Standard Denavit-Hartenberg link transforms (seed 2.2.1).
 
     ``T = Rot_z(theta) Trans_z(d) Trans_x(a) Rot_x(alpha)``.

@@ -202,7 +202,7 @@ def _upgrade(data: dict[str, Any], problems: Problems) -> dict[str, Any]:
     return data
 
 
-def truth_from_dict(data: Any, source: str = "<truth>") -> CellTruth:
+def truth_from_dict(data: object, source: str = "<truth>") -> CellTruth:
     """Validate a truth document in any of its forms (see the module docstring).
 
     Parameters

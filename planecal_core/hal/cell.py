@@ -76,7 +76,7 @@ class Cell:
         The simulated cell behind the devices, when there is one.
     """
 
-    def __init__(self, profile: Profile, robot: Robot | None, laser: Laser, motion: Motion, sim: Any = None) -> None:
+    def __init__(self, profile: Profile, robot: Robot | None, laser: Laser, motion: Motion, sim: object = None) -> None:
         self.profile = profile
         self.robot = robot
         self.laser = laser

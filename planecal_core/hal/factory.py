@@ -69,7 +69,7 @@ class Devices:
     robot: Robot | None
     laser: Laser
     motion: MotionController
-    simulation: Any = None
+    simulation: object = None
 
 
 class DeviceBackend(Protocol):
@@ -174,15 +174,22 @@ def parse_robot_spec(text: str) -> RobotSpec:
 
 
 class ConnectionSettings(Protocol):
-    """Where the real cell is by default: the profile's ``[connection]`` section."""
+    """Where the real cell is by default: the profile's ``[connection]`` section.
 
-    rt_host: str
-    rt_port: int
-    local_port: int
-    laser_port: str
-    laser_baud: int
+    Read-only (properties), so that a frozen record such as
+    `planecal_core.profile.ConnectionSection` is one.
+    """
 
-
+    @property
+    def rt_host(self) -> str: ...
+    @property
+    def rt_port(self) -> int: ...
+    @property
+    def local_port(self) -> int: ...
+    @property
+    def laser_port(self) -> str: ...
+    @property
+    def laser_baud(self) -> int: ...
 
 
 @dataclass(frozen=True)

@@ -20,9 +20,11 @@ change by more than `MAX_STEP`.
 from __future__ import annotations
 
 import struct
+from collections.abc import Iterable
+from typing import SupportsInt
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from .faults import ProtocolError
 
@@ -41,7 +43,7 @@ _STATUS = struct.Struct("<12I")
 _INT32 = (-(2**31), 2**31 - 1)
 
 
-def encode_command(deltas: ArrayLike) -> bytes:
+def encode_command(deltas: Iterable[SupportsInt]) -> bytes:
     """The 48-byte message commanding `deltas`.
 
     Parameters
@@ -80,7 +82,7 @@ def decode_command(data: bytes) -> NDArray[np.int64]:
     return np.array(deltas, dtype=np.int64)
 
 
-def encode_status(reference: ArrayLike, current: ArrayLike) -> bytes:
+def encode_status(reference: Iterable[SupportsInt], current: Iterable[SupportsInt]) -> bytes:
     """The 48-byte answer of the RT system.
 
     Parameters

@@ -11,6 +11,7 @@ from __future__ import annotations
 import ipaddress
 import select
 import socket
+from typing import cast
 
 import serial
 
@@ -53,7 +54,8 @@ class UdpTransport:
             infos = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
         except OSError as exc:
             raise DeviceError(f"udp://{host}:{port}: cannot resolve {host!r}: {exc}") from None
-        self.remote = infos[0][4]
+        # An AF_INET address: (host, port).
+        self.remote = cast("tuple[str, int]", infos[0][4])
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.bind((local_host, local_port))

@@ -53,14 +53,14 @@ planes)``, on given ones.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Unpack
 
 from ..errors import DeviceError
 from ..hal.cell import Cell, ConnectionState
 from .laser_read import LaserRead, ReadReason, stable_read
-from .planner import (KINDS, GivenPoses, Plan, PlanKind, PlanTarget, RobotPosition, SkippedPose, calibration_joints,
+from .planner import (KINDS, GivenPoses, Plan, PlanKind, PlanOptions, PlanTarget, RobotPosition, SkippedPose, calibration_joints,
                       distance_bias_mm, parse_planes, plan_path, predicted_distance_mm)
-from .runner import RunEvent, RunEventKind, RunPhase, RunSnapshot, SampleRow, SamplingRun, run_plan
+from .runner import RunEvent, RunEventKind, RunOptions, RunPhase, RunSnapshot, SampleRow, SamplingRun, run_plan
 from .steps import DWELL_CYCLES, step_rows, via_point_count, with_dwell
 
 
@@ -88,15 +88,18 @@ def measure_distance_bias(cell: Cell, plane: int = 0) -> float:
     Raises
     ------
     DeviceError
-        The laser does not answer.
+        The laser does not answer, or the robot has not answered yet.
     """
     s = cell.profile.sampling
     read = stable_read(cell.read_laser, cell.motion.period, s.buffer_size, s.stable_spread_mm,
                        s.max_out_of_range)
-    return distance_bias_mm(cell.profile, cell.motion.status.current, read.distance_mm, plane)
+    status = cell.motion.status
+    if status is None:
+        raise DeviceError("robot: no encoder reading yet")
+    return distance_bias_mm(cell.profile, status.current, read.distance_mm, plane)
 
 
-def plan_for_cell(cell: Cell, kind: PlanKind | str, **options: Any) -> Plan:
+def plan_for_cell(cell: Cell, kind: PlanKind | str, **options: Unpack[PlanOptions]) -> Plan:
     """`plan_path` from where `cell`'s robot is now; `options` as `plan_path`'s.
 
     Raises
@@ -117,11 +120,13 @@ __all__ = [
     "LaserRead",
     "Plan",
     "PlanKind",
+    "PlanOptions",
     "PlanTarget",
     "ReadReason",
     "RobotPosition",
     "RunEvent",
     "RunEventKind",
+    "RunOptions",
     "RunPhase",
     "RunSnapshot",
     "SampleRow",

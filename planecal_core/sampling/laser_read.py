@@ -83,7 +83,7 @@ def stable_read(read: Callable[[], float | None], period: float = CYCLE, buffer_
     -------
     LaserRead
     """
-    buffer = deque(maxlen=buffer_size)
+    buffer: deque[float] = deque(maxlen=buffer_size)
     out_of_range = 0
     deadline = time.monotonic()
     for n in range(1, max_reads + 1):

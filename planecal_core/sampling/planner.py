@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -273,6 +273,19 @@ def distance_bias_mm(profile: Profile, counts: ArrayLike, measured_mm: float | N
     return 0.0 if measured_mm is None or predicted is None else float(measured_mm - predicted)
 
 
+class PlanOptions(TypedDict, total=False):
+    """`plan_path`'s keywords after its kind, for the functions that pass them on (`plan_for_cell`)."""
+
+    count: int
+    fixed_distance_mm: float
+    random_orientation: bool
+    planes: Sequence[int] | None
+    seed: int | Sequence[int] | None
+    skip: int
+    distance_bias_mm: float
+    poses: GivenPoses | None
+
+
 def plan_path(profile: Profile, position: RobotPosition, kind: PlanKind | str, count: int = 0,
               fixed_distance_mm: float = 0.0, random_orientation: bool = True, planes: Sequence[int] | None = None,
               seed: int | Sequence[int] | None = None, skip: int = 0, distance_bias_mm: float = 0.0,
@@ -345,6 +358,7 @@ def plan_path(profile: Profile, position: RobotPosition, kind: PlanKind | str, c
         plan.targets.append(target)
         plan.segments.append(with_dwell(step_rows(previous, target.delta), target.delta, dwell))
 
+    q: NDArray[np.float64] | None  # None: the random plan's IK below found no joints
     if kind in (PlanKind.HOME, PlanKind.CALIBRATION):
         q = np.zeros(6) if kind == PlanKind.HOME else calibration_joints(profile, rng)
         if kind == PlanKind.HOME:
@@ -374,13 +388,14 @@ def plan_path(profile: Profile, position: RobotPosition, kind: PlanKind | str, c
         home_seed = [calibration_joints(profile, rng)]
     except PlanningError:
         home_seed = []
-    view = {}
+    view: dict[int, NDArray[np.float64]] = {}
     q_prev = q_now
     for k in sequence:
         if k not in view:
-            view[k] = generator.view_pose(k, [q_prev] + home_seed)
-            if view[k] is None:
+            found = generator.view_pose(k, [q_prev] + home_seed)
+            if found is None:
                 raise PlanningError(f"plane {k + 1}: no pose looking at the plate was found within the joint limits")
+            view[k] = found
         for _ in range(ATTEMPTS_PER_SAMPLE):
             target = generator.random_target(k)
             target = replace(target, distance=target.distance - distance_bias_mm * 1e-3)
@@ -462,6 +477,6 @@ def _visit_poses(plan: Plan, profile: Profile, poses: GivenPoses, planes: list[i
                             f"{plan.unreachable} beyond the joint limits); pose {first.index + 1}: {first.reason}")
 
 
-__all__ = ["KINDS", "GivenPoses", "Plan", "PlanKind", "PlanTarget", "RobotPosition", "SkippedPose",
+__all__ = ["KINDS", "GivenPoses", "Plan", "PlanKind", "PlanOptions", "PlanTarget", "RobotPosition", "SkippedPose",
            "calibration_joints", "distance_bias_mm", "parse_planes", "plan_path", "predicted_distance_mm",
            "predicted_distances_mm", "via_point_count"]

@@ -17,7 +17,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
-from typing import Any
+from typing import TypedDict, Unpack
 
 import numpy as np
 from numpy.typing import NDArray
@@ -154,7 +154,8 @@ class SamplingRun:
             raise PlanningError("the plan was made from another robot position; generate it again")
         self.cell = cell
         self.plan = plan
-        self.writer = SampleWriter(out, resume=resume, comments=comments) if plan.reads_laser else None
+        self.writer = (SampleWriter(out, resume=resume, comments=comments)
+                       if plan.reads_laser and out is not None else None)
         self.settings = cell.profile.sampling
         self.laser_period = cell.motion.period if laser_period is None else laser_period
         self.events: queue.Queue[RunEvent] = queue.Queue()
@@ -197,7 +198,7 @@ class SamplingRun:
         rows = self._remaining_rows - (len(self.plan.segments[self.done]) - self.cell.motion.remaining
                                        if self.phase == RunPhase.MOVING and self.done < len(self.plan) else 0)
         left = len(self.plan) - self.done
-        read = np.mean(self._read_times) if self._read_times else self.plan.read_s
+        read = float(np.mean(self._read_times)) if self._read_times else self.plan.read_s
         return max(0.0, rows * period + (left * read if self.plan.reads_laser else 0.0))
 
     def snapshot(self) -> RunSnapshot:
@@ -247,7 +248,11 @@ class SamplingRun:
         if result.reason == ReadReason.STOPPED:
             return None
         self._read_times.append(time.monotonic() - started)
-        counts = self.cell.motion.status.current.copy()
+        status = self.cell.motion.status
+        # A started motion loop has had the robot's answer; a plan that reads has
+        # an output file and a plane for every target.
+        assert status is not None and self.writer is not None and target.plane is not None
+        counts = status.current.copy()
         row = SampleRow(self.samples + self.bad_reads + 1, counts, result.distance_mm, target.plane + 1)
         self.writer.append(counts, result.distance_mm, target.plane + 1)
         if result.bad:
@@ -287,9 +292,17 @@ class SamplingRun:
             self._finished.set()
 
 
-def run_plan(cell: Cell, plan: Plan, out: str | Path | None = None, **options: Any) -> SamplingRun:
+class RunOptions(TypedDict, total=False):
+    """`SamplingRun`'s keywords after `out`, for `run_plan`."""
+
+    resume: bool
+    comments: Iterable[str]
+    laser_period: float | None
+
+
+def run_plan(cell: Cell, plan: Plan, out: str | Path | None = None, **options: Unpack[RunOptions]) -> SamplingRun:
     """Start a `SamplingRun` of `plan` on `cell` and return it; `options` as `SamplingRun`'s."""
     return SamplingRun(cell, plan, out, **options).start()
 
 
-__all__ = ["RunEvent", "RunEventKind", "RunPhase", "RunSnapshot", "SampleRow", "SamplingRun", "run_plan"]
+__all__ = ["RunEvent", "RunEventKind", "RunOptions", "RunPhase", "RunSnapshot", "SampleRow", "SamplingRun", "run_plan"]

@@ -10,13 +10,14 @@ on the target.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..hal.rt_protocol import MAX_STEP
 
 DWELL_CYCLES = 5
 
 
-def via_point_count(start, target, max_step=MAX_STEP):
+def via_point_count(start: ArrayLike, target: ArrayLike, max_step: int = MAX_STEP) -> int:
     """Number of via points from `start` to `target` (seed eq. 7.1).
 
     Parameters
@@ -32,7 +33,7 @@ def via_point_count(start, target, max_step=MAX_STEP):
     return -(-change // max_step)
 
 
-def step_rows(start, target, max_step=MAX_STEP):
+def step_rows(start: ArrayLike, target: ArrayLike, max_step: int = MAX_STEP) -> NDArray[np.int64]:
     """The path from `start` to `target` (seed eq. 7.1, 7.2).
 
     Row k is ``start + floor(k * change / n + 1/2)``, in integer arithmetic:
@@ -56,7 +57,7 @@ def step_rows(start, target, max_step=MAX_STEP):
     return start + (2 * k * change + n) // (2 * n) if n else np.empty((0, 6), dtype=np.int64)
 
 
-def with_dwell(rows, end, cycles=DWELL_CYCLES):
+def with_dwell(rows: NDArray[np.int64], end: ArrayLike, cycles: int = DWELL_CYCLES) -> NDArray[np.int64]:
     """`rows` followed by `cycles` repeats of `end` (the dwell before a read, 7.1.2).
 
     Parameters

@@ -92,6 +92,7 @@ def simulate_samples(profile: Profile, count: int, out: str | Path, truth_path: 
     good = bad = 0
     with SampleWriter(out, comments=[f"simulated cell, seed {seed}"]) as writer:
         for i, target in enumerate(plan.targets):
+            assert target.plane is not None  # a plan of samples or poses: a plane for every target
             cell.place(target.counts)
             result = stable_read(cell.laser_reading, 0.0, s.buffer_size, s.stable_spread_mm, s.max_out_of_range)
             writer.append(cell.current_counts(), result.distance_mm, target.plane + 1)
