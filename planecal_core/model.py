@@ -18,10 +18,10 @@ zero reference is ``zero - gain * delta``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 from functools import cached_property
-from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np

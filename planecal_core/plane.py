@@ -287,7 +287,7 @@ class Plate(Record):
         """What makes the plate unusable for the model, as (key, message) pairs ("" for the whole plate)."""
         out = []
         try:
-            self.n_tilde
+            _ = self.n_tilde  # raises for a plate the model cannot use
         except ModelError as exc:
             out.append(("", str(exc)))
         if self.x_axis is not None and abs(np.dot(self.x_axis, self.normal)) > 0.99 * np.linalg.norm(self.x_axis):

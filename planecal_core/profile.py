@@ -24,9 +24,21 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError
 from .plane import Plate
-from .schema import (DEGREES, INVALID, MILLIMETRES, Kind, Problems, Record, key, nonnegative, parse_record, positive,
-                     record_table, section, sections)
-
+from .schema import (
+    DEGREES,
+    INVALID,
+    MILLIMETRES,
+    Kind,
+    Problems,
+    Record,
+    key,
+    nonnegative,
+    parse_record,
+    positive,
+    record_table,
+    section,
+    sections,
+)
 
 T = TypeVar("T")
 

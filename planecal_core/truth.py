@@ -38,7 +38,19 @@ from .errors import InputError
 from .kinematics import flange2base_transforms
 from .model import ParameterLayout, SystemModel, actuators_from_counts, beams_from_joints
 from .plane import Plate, point_normal_from_n_tilde
-from .schema import INVALID, Key, Kind, Problems, Record, key, nonzero, parse_record, parse_value, record_table, sections
+from .schema import (
+    INVALID,
+    Key,
+    Kind,
+    Problems,
+    Record,
+    key,
+    nonzero,
+    parse_record,
+    parse_value,
+    record_table,
+    sections,
+)
 from .sensor import beam_from_phi
 
 if TYPE_CHECKING:

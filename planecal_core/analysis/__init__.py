@@ -42,7 +42,7 @@ dataclasses with ``to_dict()`` for JSON)::
 Subset fits are the slow part (about 2 ms each): run them in a worker.
 """
 
-from .accuracy import AccuracyTest, PoseAccuracy, IsoCube, accuracy_test, pose_accuracy
+from .accuracy import AccuracyTest, IsoCube, PoseAccuracy, accuracy_test, pose_accuracy
 from .identifiability import Identifiability, JointPrecision, identifiability, identifiability_of_result
 from .planning import DesignComparison, PosePlan, compare_designs, plan_poses
 from .report import render_markdown, report_data, write_report

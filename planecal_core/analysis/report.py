@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -86,7 +86,7 @@ def report_data(result: CalibrationResult, identifiability: Identifiability | No
         for j, o, n, r, h, s in zero_rows(result)
     ]
     return {
-        "generated": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "generated": datetime.now(UTC).isoformat(timespec="seconds"),
         "profile": {"name": result.profile.name, "path": str(result.profile.path) if result.profile.path else None,
                     "planes": [p.name or f"plane {k + 1}" for k, p in enumerate(result.profile.planes)]},
         "data": {"path": str(samples.path) if samples.path else None, "samples": len(samples),

@@ -298,7 +298,7 @@ def subset_analysis(profile: Profile, samples: SampleSet, sizes: Iterable[int] =
     n_free = int(r.free.sum())
     warnings, rows = [], []
     usable = []
-    for size in sorted(set(int(s) for s in sizes)):
+    for size in sorted({int(s) for s in sizes}):
         if size > pool.size:
             warnings.append(f"subset size {size} is larger than the pool of {pool.size} samples; skipped")
         elif size <= n_free:

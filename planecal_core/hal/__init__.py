@@ -29,13 +29,38 @@ is (seed 7.3.1).
 
 from .cell import Cell, CellStatus, ConnectionState, open_cell
 from .drivers import Laser, Robot, RobotStatus, RtRobot, ZsLaser
-from .factory import (DEVICE_GROUP, SIMULATED, CellSpec, ConnectionSettings, DeviceBackend,
-                      Devices, RobotSpec, RtBackend, device_backend, device_backends,
-                      parse_robot_spec)
+from .factory import (
+                      DEVICE_GROUP,
+                      SIMULATED,
+                      CellSpec,
+                      ConnectionSettings,
+                      DeviceBackend,
+                      Devices,
+                      RobotSpec,
+                      RtBackend,
+                      device_backend,
+                      device_backends,
+                      parse_robot_spec,
+)
 from .faults import CellClosed, LaserSilent, ProtocolError, RobotBraked, RobotSilent
-from .motion import (CYCLE, REPLY_TIMEOUT, ClosedReport, CloseCommand, CycleReport, FaultReport, FollowCommand,
-                     Motion, MotionController, MotionLink, MotionLoop, MotionRunner, MotionState, PriorityReport,
-                     StepGate, StopCommand)
+from .motion import (
+                      CYCLE,
+                      REPLY_TIMEOUT,
+                      CloseCommand,
+                      ClosedReport,
+                      CycleReport,
+                      FaultReport,
+                      FollowCommand,
+                      Motion,
+                      MotionController,
+                      MotionLink,
+                      MotionLoop,
+                      MotionRunner,
+                      MotionState,
+                      PriorityReport,
+                      StepGate,
+                      StopCommand,
+)
 from .motion_process import ProcessMotionLoop
 from .rt_protocol import BIT_JUMP_LIMIT, MAX_STEP
 from .specs import SerialSpec, UdpSpec

@@ -27,8 +27,7 @@ from ..errors import InputError
 from .drivers import Laser, Robot, ZsLaser
 from .motion import MotionController
 from .motion_process import ProcessMotionLoop
-from .rt_protocol import PC_PORT, RT_PORT
-from .specs import DEFAULT_BAUD, LASER_FORMS, SerialSpec, UdpSpec
+from .specs import LASER_FORMS, SerialSpec, UdpSpec
 
 if TYPE_CHECKING:
     from ..profile import Profile

@@ -23,8 +23,19 @@ from multiprocessing.process import BaseProcess
 from ..errors import DeviceError
 from ..spawning import real_stderr
 from .drivers import RtRobot
-from .motion import (CYCLE, REPLY_TIMEOUT, ClosedReport, CloseCommand, FaultReport, MotionCommand, MotionController,
-                     MotionReport, MotionRunner, PriorityReport, StopCommand)
+from .motion import (
+    CYCLE,
+    REPLY_TIMEOUT,
+    CloseCommand,
+    ClosedReport,
+    FaultReport,
+    MotionCommand,
+    MotionController,
+    MotionReport,
+    MotionRunner,
+    PriorityReport,
+    StopCommand,
+)
 from .specs import UdpSpec
 
 

@@ -58,8 +58,21 @@ from typing import Unpack
 from ..errors import DeviceError
 from ..hal.cell import Cell, ConnectionState
 from .laser_read import LaserRead, ReadReason, stable_read
-from .planner import (KINDS, GivenPoses, Plan, PlanKind, PlanOptions, PlanTarget, RobotPosition, SkippedPose, calibration_joints,
-                      distance_bias_mm, parse_planes, plan_path, predicted_distance_mm)
+from .planner import (
+    KINDS,
+    GivenPoses,
+    Plan,
+    PlanKind,
+    PlanOptions,
+    PlanTarget,
+    RobotPosition,
+    SkippedPose,
+    calibration_joints,
+    distance_bias_mm,
+    parse_planes,
+    plan_path,
+    predicted_distance_mm,
+)
 from .runner import RunEvent, RunEventKind, RunOptions, RunPhase, RunSnapshot, SampleRow, SamplingRun, run_plan
 from .steps import DWELL_CYCLES, step_rows, via_point_count, with_dwell
 
