@@ -23,6 +23,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 from planecal_core import calibrate, load_profile  # noqa: E402
 from planecal_core.calibration import solver_options  # noqa: E402
 from planecal_core.model import SystemModel, actuators_from_counts  # noqa: E402
+
 from synthetic import make_samples, make_truth  # noqa: E402
 
 

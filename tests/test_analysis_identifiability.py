@@ -5,16 +5,17 @@ from functools import cached_property
 
 import numpy as np
 import pytest
-from synthetic import make_samples, make_truth
 
 from planecal_core import calibrate
-from planecal_core.calibration import solver_options
 from planecal_core.analysis import identifiability, identifiability_of_result
+from planecal_core.calibration import solver_options
 from planecal_core.kinematics import flange2base_transforms
 from planecal_core.model import ParameterLayout, SystemModel, actuators_from_counts
 from planecal_core.report_text import parameter_rows, zero_rows
-from planecal_core.solver import Unidentifiable
 from planecal_core.samples import SampleSet
+from planecal_core.solver import Unidentifiable
+
+from synthetic import make_samples, make_truth
 
 LASER_NOISE = 2e-6
 

@@ -5,7 +5,6 @@ import json
 
 import numpy as np
 import pytest
-from synthetic import make_samples, make_truth, write_samples
 
 from planecal_core import Plate
 from planecal_core.analysis import identifiability
@@ -14,6 +13,8 @@ from planecal_core.cli import main
 from planecal_core.errors import InputError
 from planecal_core.samples import load_poses
 from planecal_core.truth import save_truth
+
+from synthetic import make_samples, make_truth, write_samples
 
 LASER_NOISE = 2e-6
 

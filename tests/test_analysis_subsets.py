@@ -5,13 +5,14 @@ import json
 
 import numpy as np
 import pytest
-from synthetic import make_samples, make_truth, write_samples
 
 from planecal_core import calibrate
-from planecal_core.calibration import solver_options
-from planecal_core.solver import SolverOptions
 from planecal_core.analysis import subset_analysis
+from planecal_core.calibration import solver_options
 from planecal_core.cli import main
+from planecal_core.solver import SolverOptions
+
+from synthetic import make_samples, make_truth, write_samples
 
 EXAMPLE = "examples/mc70_samples.txt"
 

@@ -7,8 +7,19 @@ import numpy as np
 import pytest
 
 from planecal_core.errors import DeviceError
-from planecal_core.hal import (ClosedReport, CycleReport, FaultReport, FollowCommand, MotionController, MotionLoop, MotionState,
-                               PriorityReport, ProcessMotionLoop, RobotSilent, StopCommand)
+from planecal_core.hal import (
+    ClosedReport,
+    CycleReport,
+    FaultReport,
+    FollowCommand,
+    MotionController,
+    MotionLoop,
+    MotionState,
+    PriorityReport,
+    ProcessMotionLoop,
+    RobotSilent,
+    StopCommand,
+)
 from planecal_core.hal.motion_process import ProcessLink
 from planecal_core.sim import RtEmulator, SimCell, SimRobot
 

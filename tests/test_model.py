@@ -3,6 +3,7 @@ import pytest
 
 from planecal_core.model import ParameterKind, ParameterLayout, SystemModel, actuators_from_counts
 from planecal_core.sensor import beam_from_phi
+
 from synthetic import make_samples, make_truth
 
 

@@ -9,6 +9,7 @@ from planecal_core import calibrate, load_profile, save_profile
 from planecal_core.errors import InputError
 from planecal_core.plane import n_tilde_from_point_normal
 from planecal_core.profile import SamplingSection, dict_from_profile, profile_from_dict
+
 from synthetic import make_samples, make_truth
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from synthetic import make_samples, make_truth
 
 

@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import json
 import sys
+
 from ..calibration import calibrate, solver_options
 from ..profile import load_profile, save_profile
 from ..report_text import calibration_tables

@@ -12,9 +12,8 @@ from ..analysis.planning import CRITERIA, compare_designs, plan_poses
 from ..profile import load_profile
 from ..samples import load_poses, save_poses
 from ..truth import CellTruth, check_truth, load_truth
-from .analyze import _nonneg_int
 from ._args import joint_list, number, positive_int
-
+from .analyze import _nonneg_int
 
 _noise_mm = number(float, lambda v: 0 < v < 10, "a reading noise in mm between 0 and 10")
 

@@ -17,9 +17,8 @@ from ..errors import InputError
 from ..profile import load_profile
 from ..samples import load_samples
 from ..truth import check_truth, load_truth
-from .analyze import _nonneg_int, size_list
 from ._args import joint_list, number, positive_int
-
+from .analyze import _nonneg_int, size_list
 
 _share = number(float, lambda v: 0 < v < 1, "a share between 0 and 1, e.g. 0.3")
 _length_mm = number(float, lambda v: 0 < v < 2000, "a length in mm between 0 and 2000")
