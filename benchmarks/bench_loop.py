@@ -100,7 +100,8 @@ def measure(port, load, in_process=False):
         "late": int(np.sum(lateness > LATE)),
         "skipped": loop.late,
         "fault": fault,
-        "priority": getattr(loop, "priority", "normal (thread)"),
+        # A loop in a process of its own says how it is scheduled; the thread loop runs as the interpreter does.
+        "priority": loop.priority or "normal (thread)",
         "bare_p50": bare_p50,
         "bare_p99": bare_p99,
     }
