@@ -3,7 +3,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test test-all bench clean
+.PHONY: run check test test-all bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,14 +14,20 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/planecal $(ARGS)
 
-test: $(STAMP)
+# The linter and the type checker (configured in pyproject.toml); mypy keeps
+# its cache in .mypy_cache, so a second run checks only what changed.
+check: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/mypy
+
+test: check
 	$(BIN)/python -m pytest
 
-test-all: $(STAMP)
+test-all: check
 	$(BIN)/python -m pytest -m ''
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build *.egg-info .mypy_cache .ruff_cache
