@@ -38,7 +38,19 @@ from .errors import InputError
 from .kinematics import flange2base_transforms
 from .model import ParameterLayout, SystemModel, actuators_from_counts, beams_from_joints
 from .plane import Plate, point_normal_from_n_tilde
-from .schema import INVALID, Key, Kind, Problems, Record, key, nonzero, parse_record, parse_value, record_table, sections
+from .schema import (
+    INVALID,
+    Key,
+    Kind,
+    Problems,
+    Record,
+    key,
+    nonzero,
+    parse_record,
+    parse_value,
+    record_table,
+    sections,
+)
 from .sensor import beam_from_phi
 
 if TYPE_CHECKING:
@@ -202,7 +214,7 @@ def _upgrade(data: dict[str, Any], problems: Problems) -> dict[str, Any]:
     return data
 
 
-def truth_from_dict(data: Any, source: str = "<truth>") -> CellTruth:
+def truth_from_dict(data: object, source: str = "<truth>") -> CellTruth:
     """Validate a truth document in any of its forms (see the module docstring).
 
     Parameters
