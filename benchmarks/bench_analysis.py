@@ -13,24 +13,22 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
+from planecal_core import calibrate, load_profile
+from planecal_core.analysis import subset_analysis
+from planecal_core.calibration import solver_options
 
-from planecal_core import calibrate, load_profile  # noqa: E402
-from planecal_core.analysis import subset_analysis  # noqa: E402
-from planecal_core.calibration import solver_options  # noqa: E402
-from synthetic import make_samples, make_truth  # noqa: E402
+from tests.support.paths import MC70_3PLANES
+from tests.support.synthetic import make_samples, make_truth
 
 SIZES = (30, 50, 100, 150)
 REPEATS = 100
 
 
 def main():
-    profile = load_profile(ROOT / "profiles" / "nachi_mc70_3planes.toml")
+    profile = load_profile(MC70_3PLANES)
     rng = np.random.default_rng(400)
     truth = make_truth(profile, rng)
     pool = make_samples(profile, truth, rng, 750)

@@ -9,21 +9,18 @@ an equal or lower cost; 10,000 samples in under a second.
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 from scipy.optimize import least_squares
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
+from planecal_core import calibrate, load_profile
+from planecal_core.calibration import solver_options
+from planecal_core.model import SystemModel, actuators_from_counts
 
-from planecal_core import calibrate, load_profile  # noqa: E402
-from planecal_core.calibration import solver_options  # noqa: E402
-from planecal_core.model import SystemModel, actuators_from_counts  # noqa: E402
-from synthetic import make_samples, make_truth  # noqa: E402
+from tests.support.paths import MC70_3PLANES
+from tests.support.synthetic import make_samples, make_truth
 
 
 def best_of(fn, repeats):
@@ -36,7 +33,7 @@ def best_of(fn, repeats):
 
 
 def main():
-    profile = load_profile(ROOT / "profiles" / "nachi_mc70_3planes.toml")
+    profile = load_profile(MC70_3PLANES)
     rng = np.random.default_rng(150)
     truth = make_truth(profile, rng)
     samples = make_samples(profile, truth, rng, 150)

@@ -15,18 +15,16 @@ from __future__ import annotations
 import subprocess
 import sys
 import threading
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from planecal_core import calibrate, load_profile, load_samples
+from planecal_core.hal import CYCLE, MotionLoop, RtRobot
+from planecal_core.hal.factory import UdpSpec
+from planecal_core.hal.motion_process import ProcessMotionLoop
+from planecal_core.hal.transports import UdpTransport
 
-from planecal_core import calibrate, load_profile, load_samples  # noqa: E402
-from planecal_core.hal import CYCLE, MotionLoop, RtRobot  # noqa: E402
-from planecal_core.hal.factory import UdpSpec  # noqa: E402
-from planecal_core.hal.motion_process import ProcessMotionLoop  # noqa: E402
-from planecal_core.hal.transports import UdpTransport  # noqa: E402
+from tests.support.paths import EXAMPLE_SAMPLES, MC70, ROOT
 
 CYCLES = 3000
 LATE = 0.002  # s after its deadline
@@ -74,8 +72,8 @@ def measure(port, load, in_process=False):
     worker = None
     loop.start()
     if load:
-        profile = load_profile(ROOT / "profiles/nachi_mc70.toml")
-        samples = load_samples(ROOT / "examples/mc70_samples.txt", profile)
+        profile = load_profile(MC70)
+        samples = load_samples(EXAMPLE_SAMPLES, profile)
         worker = threading.Thread(target=busy, args=(stop, profile, samples), daemon=True)
         worker.start()
     loop.follow(np.array([[k % 50, 0, 0, 0, 0, 0] for k in range(CYCLES)]))
@@ -108,7 +106,7 @@ def measure(port, load, in_process=False):
 
 def main():
     emulator = subprocess.Popen([sys.executable, "-m", "planecal_core.cli", "emulate", "rt", "--profile",
-                                 str(ROOT / "profiles/nachi_mc70.toml"), "--rt-port", "0"],
+                                 str(MC70), "--rt-port", "0"],
                                 stdout=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         port = int(emulator.stdout.readline().rsplit(":", 1)[1])

@@ -1,28 +1,23 @@
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from planecal_core import load_profile  # noqa: E402
+from planecal_core import load_profile
+from tests.support.paths import MC70, MC70_3PLANES, UR5
 
 
 @pytest.fixture(scope="session")
 def mc70():
-    return load_profile(ROOT / "profiles" / "nachi_mc70.toml")
+    return load_profile(MC70)
 
 
 @pytest.fixture(scope="session")
 def mc70_3planes():
-    return load_profile(ROOT / "profiles" / "nachi_mc70_3planes.toml")
+    return load_profile(MC70_3PLANES)
 
 
 @pytest.fixture(scope="session")
 def ur5():
-    return load_profile(ROOT / "profiles" / "ur5.toml")
+    return load_profile(UR5)
 
 
 @pytest.fixture

@@ -5,7 +5,6 @@ from functools import cached_property
 
 import numpy as np
 import pytest
-from synthetic import make_samples, make_truth
 
 from planecal_core import calibrate
 from planecal_core.calibration import solver_options
@@ -15,6 +14,8 @@ from planecal_core.model import ParameterLayout, SystemModel, actuators_from_cou
 from planecal_core.report_text import parameter_rows, zero_rows
 from planecal_core.solver import Unidentifiable
 from planecal_core.samples import SampleSet
+
+from tests.support.synthetic import make_samples, make_truth
 
 LASER_NOISE = 2e-6
 

@@ -5,7 +5,6 @@ import json
 
 import numpy as np
 import pytest
-from synthetic import make_samples, make_truth, write_samples
 
 from planecal_core import Plate
 from planecal_core.analysis import identifiability
@@ -14,6 +13,9 @@ from planecal_core.cli import main
 from planecal_core.errors import InputError
 from planecal_core.samples import load_poses
 from planecal_core.truth import save_truth
+
+from tests.support.paths import MC70
+from tests.support.synthetic import make_samples, make_truth, write_samples
 
 LASER_NOISE = 2e-6
 
@@ -100,7 +102,7 @@ def test_cli_plan_writes_poses_that_load_back(tmp_path, mc70, one_plane_pool, ca
     truth = tmp_path / "truth.json"
     save_truth(ground, truth)
     out = tmp_path / "poses.txt"
-    status = main(["plan", str(path), "--profile", "profiles/nachi_mc70.toml", "--count", "30", "--out", str(out),
+    status = main(["plan", str(path), "--profile", str(MC70), "--count", "30", "--out", str(out),
                    "--compare", str(truth), "--repeats", "5", "--json"])
     assert status == 0
     data = json.loads(capsys.readouterr().out)
@@ -108,7 +110,7 @@ def test_cli_plan_writes_poses_that_load_back(tmp_path, mc70, one_plane_pool, ca
     np.testing.assert_array_equal(poses.counts, candidates.counts[data["candidates"]])
     assert poses.planes.tolist() == [0] * 30 and data["comparison"]["n"] == 30
     (tmp_path / "bad.txt").write_text("q1 q2 q3 q4 q5 q6 plane\n1 2 3 4 5 6 2\n")
-    assert main(["plan", str(tmp_path / "bad.txt"), "--profile", "profiles/nachi_mc70.toml", "--count", "3"]) == 2
+    assert main(["plan", str(tmp_path / "bad.txt"), "--profile", str(MC70), "--count", "3"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.endswith("bad.txt:2: column 7 (plane): expected a plane number 1 to 1, got '2'")
 

@@ -10,8 +10,9 @@ from planecal_core.analysis import holdout_validation, subset_analysis
 from planecal_core.analysis.report import render_markdown, report_data, text_histogram, write_report
 from planecal_core.cli import main
 
-EXAMPLE = "examples/mc70_samples.txt"
-PROFILE = "profiles/nachi_mc70.toml"
+from tests.support.paths import EXAMPLE_SAMPLES, EXAMPLE_TRUTH, MC70
+
+EXAMPLE, PROFILE = str(EXAMPLE_SAMPLES), str(MC70)
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +64,7 @@ def test_text_histogram_counts_every_value():
 
 def test_cli_report_with_truth_writes_validation_figures(tmp_path, capsys):
     out = tmp_path / "report.md"
-    status = main(["report", EXAMPLE, "--profile", PROFILE, "--out", str(out), "--truth", "examples/mc70_truth.json",
+    status = main(["report", EXAMPLE, "--profile", PROFILE, "--out", str(out), "--truth", str(EXAMPLE_TRUTH),
                    "--holdout", "0.4", "--sizes", "20", "--repeats", "3", "--bootstrap", "10"])
     assert status == 0
     data = json.loads(out.with_suffix(".json").read_text())

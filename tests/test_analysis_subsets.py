@@ -5,7 +5,6 @@ import json
 
 import numpy as np
 import pytest
-from synthetic import make_samples, make_truth, write_samples
 
 from planecal_core import calibrate
 from planecal_core.calibration import solver_options
@@ -13,7 +12,10 @@ from planecal_core.solver import SolverOptions
 from planecal_core.analysis import subset_analysis
 from planecal_core.cli import main
 
-EXAMPLE = "examples/mc70_samples.txt"
+from tests.support.paths import EXAMPLE_SAMPLES, MC70
+from tests.support.synthetic import make_samples, make_truth, write_samples
+
+EXAMPLE, PROFILE = str(EXAMPLE_SAMPLES), str(MC70)
 
 
 @pytest.fixture(scope="module")
@@ -120,7 +122,7 @@ def test_subset_fits_use_the_pools_solver_options_without_outlier_elimination(mc
 def test_cli_analyze_json(tmp_path, mc70, pool, capsys):
     _, samples = pool
     path = write_samples(tmp_path / "pool.txt", samples.subset(np.arange(400)))
-    status = main(["analyze", str(path), "--profile", "profiles/nachi_mc70.toml", "--sizes", "30,60",
+    status = main(["analyze", str(path), "--profile", PROFILE, "--sizes", "30,60",
                    "--repeats", "5", "--bootstrap", "20", "--json"])
     assert status == 0
     data = json.loads(capsys.readouterr().out)
@@ -132,7 +134,7 @@ def test_cli_analyze_json(tmp_path, mc70, pool, capsys):
 
 
 def test_cli_analyze_tables(capsys):
-    status = main(["analyze", EXAMPLE, "--profile", "profiles/nachi_mc70.toml", "--sizes", "20", "--repeats", "3",
+    status = main(["analyze", EXAMPLE, "--profile", PROFILE, "--sizes", "20", "--repeats", "3",
                    "--bootstrap", "10"])
     out = capsys.readouterr()
     assert status == 0
@@ -146,16 +148,17 @@ def test_cli_analyze_tables(capsys):
 ])
 def test_cli_analyze_bad_arguments(args, message, capsys):
     with pytest.raises(SystemExit) as exit_:
-        main(["analyze", EXAMPLE, "--profile", "profiles/nachi_mc70.toml", *args])
+        main(["analyze", EXAMPLE, "--profile", PROFILE, *args])
     assert exit_.value.code == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
 
 
-def test_cli_analyze_missing_file_is_one_line(capsys):
-    assert main(["analyze", "nope.txt", "--profile", "profiles/nachi_mc70.toml"]) == 2
+def test_cli_analyze_missing_file_is_one_line(tmp_path, capsys):
+    missing = tmp_path / "nope.txt"
+    assert main(["analyze", str(missing), "--profile", PROFILE]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("planecal analyze: nope.txt: cannot read sample file") and "\n" not in err
+    assert err.startswith(f"planecal analyze: {missing}: cannot read sample file") and "\n" not in err
 
 
 def test_progress_counts_every_calibration(mc70):

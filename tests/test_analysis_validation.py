@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from synthetic import make_samples, make_truth
 
 from planecal_core import calibrate
 from planecal_core.analysis import accuracy_test, holdout_validation, simulate_gauge_block
@@ -13,6 +12,8 @@ from planecal_core.errors import InputError
 from planecal_core.sim import SimCell
 from planecal_core.sim import make_truth as draw_truth
 from planecal_core.truth import CellTruth, truth_from_dict
+
+from tests.support.synthetic import make_samples, make_truth
 
 
 def cell(profile, seed, joints=(2, 3, 4, 5), n=150):

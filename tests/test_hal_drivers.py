@@ -3,16 +3,17 @@
 import numpy as np
 import pytest
 
-from planecal_core import load_profile
 from planecal_core.errors import InputError
 from planecal_core.hal import RtRobot, ZsLaser, open_cell
 from planecal_core.hal.transports import SerialTransport, UdpTransport
 from planecal_core.sim import LaserEmulator, RtEmulator, SimCell
 
+from tests.support.paths import MC70
+
 
 @pytest.fixture(scope="module")
-def profile():
-    return load_profile("profiles/nachi_mc70.toml")
+def profile(mc70):
+    return mc70
 
 
 @pytest.fixture
@@ -86,7 +87,7 @@ def test_planecal_emulate_serves_both_protocols_until_terminated(tmp_path):
     import sys
 
     proc = subprocess.Popen([sys.executable, "-m", "planecal_core.cli", "emulate", "rt", "laser", "--profile",
-                             "profiles/nachi_mc70.toml", "--rt-port", "0", "--seed", "9", "--truth",
+                             str(MC70), "--rt-port", "0", "--seed", "9", "--truth",
                              str(tmp_path / "truth.json")], stdout=subprocess.PIPE, text=True)
     try:
         rt_line, laser_line = proc.stdout.readline(), proc.stdout.readline()

@@ -9,18 +9,20 @@ import time
 import numpy as np
 import pytest
 
-from planecal_core import load_profile, load_samples
+from planecal_core import load_samples
 from planecal_core.encoder import counts_from_joints
 from planecal_core.hal import MotionLoop, StepGate, open_cell
 from planecal_core.sampling import RunEventKind, calibration_joints, plan_for_cell, run_plan
 from planecal_core.sim import LaserEmulator, RtEmulator, SimCell, SimRobot
 
+from tests.support.paths import MC70
+
 PERIOD = 0.002
 
 
 @pytest.fixture(scope="module")
-def profile():
-    return load_profile("profiles/nachi_mc70.toml")
+def profile(mc70):
+    return mc70
 
 
 @pytest.fixture
@@ -158,7 +160,7 @@ def test_step_gate_holds_a_burst_to_50_counts_per_cycle():
 
 def test_process_killed_mid_run_leaves_a_file_that_loads_and_resumes(tmp_path):
     out = tmp_path / "killed.txt"
-    cmd = [sys.executable, "-m", "planecal_core.cli", "sample", "--profile", "profiles/nachi_mc70.toml",
+    cmd = [sys.executable, "-m", "planecal_core.cli", "sample", "--profile", str(MC70),
            "--count", "4", "--sim", "3", "--cycle-ms", "1", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:

@@ -3,7 +3,8 @@ import pytest
 
 from planecal_core.model import ParameterKind, ParameterLayout, SystemModel, actuators_from_counts
 from planecal_core.sensor import beam_from_phi
-from synthetic import make_samples, make_truth
+
+from tests.support.synthetic import make_samples, make_truth
 
 
 def _perturbed_x(model, profile, rng):

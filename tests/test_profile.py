@@ -1,6 +1,5 @@
 import dataclasses
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,9 +8,9 @@ from planecal_core import calibrate, load_profile, save_profile
 from planecal_core.errors import InputError
 from planecal_core.plane import n_tilde_from_point_normal
 from planecal_core.profile import SamplingSection, dict_from_profile, profile_from_dict
-from synthetic import make_samples, make_truth
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.support.paths import PROFILES
+from tests.support.synthetic import make_samples, make_truth
 
 MINIMAL = """
 [robot]
@@ -40,7 +39,7 @@ joints = [2, 3, 4, 5]
 
 @pytest.mark.parametrize("name", ["nachi_mc70.toml", "nachi_mc70_3planes.toml", "ur5.toml"])
 def test_shipped_profiles_load_and_round_trip(tmp_path, name):
-    profile = load_profile(ROOT / "profiles" / name)
+    profile = load_profile(PROFILES / name)
     out = tmp_path / "again.toml"
     save_profile(profile, out)
     again = load_profile(out)

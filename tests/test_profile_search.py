@@ -10,17 +10,15 @@ from planecal_core.cli import main
 from planecal_core.errors import InputError
 from planecal_core.profile_search import find_profile, packaged_dir, profile_dirs, profile_names
 
-from conftest import ROOT
-
-EXAMPLE = ROOT / "examples" / "mc70_samples.txt"
+from tests.support.paths import EXAMPLE_SAMPLES, MC70, ROOT, UR5
 
 
 def test_a_profile_is_found_by_name_from_another_folder(monkeypatch, tmp_path, capsys):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
     assert find_profile("nachi_mc70") == packaged_dir() / "nachi_mc70.toml"
-    assert (packaged_dir() / "nachi_mc70.toml").read_bytes() == (ROOT / "profiles" / "nachi_mc70.toml").read_bytes()
-    assert main(["calibrate", str(EXAMPLE), "--profile", "nachi_mc70", "--json"]) == 0
+    assert (packaged_dir() / "nachi_mc70.toml").read_bytes() == MC70.read_bytes()
+    assert main(["calibrate", str(EXAMPLE_SAMPLES), "--profile", "nachi_mc70", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["success"] is True
 
 
@@ -29,7 +27,7 @@ def test_names_are_looked_for_in_the_folders_in_order(monkeypatch, tmp_path):
     user = tmp_path / "config" / "planecal" / "profiles"
     user.mkdir(parents=True)
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
-    (user / "lab.toml").write_text((ROOT / "profiles" / "ur5.toml").read_text())
+    (user / "lab.toml").write_text(UR5.read_text())
     (user / "nachi_mc70.toml").write_text("not the packaged one")
     assert profile_dirs() == [packaged_dir(), Path("profiles"), user]
     assert find_profile("lab") == user / "lab.toml"
@@ -44,7 +42,7 @@ def test_paths_are_used_as_they_are_and_unknown_names_say_what_there_is(monkeypa
     with pytest.raises(InputError, match=r"profile 'nachi': no such file, and no profile of that name \(there are: "
                                          r"nachi_mc70, nachi_mc70_3planes, ur5"):
         find_profile("nachi")
-    assert main(["calibrate", str(EXAMPLE), "--profile", "nachi"]) == 2
+    assert main(["calibrate", str(EXAMPLE_SAMPLES), "--profile", "nachi"]) == 2
     assert capsys.readouterr().err.startswith("planecal calibrate: profile 'nachi': no such file")
 
 

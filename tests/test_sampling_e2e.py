@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from planecal_core import calibrate, load_profile, load_samples
+from planecal_core import load_samples
 from planecal_core.cli import main
 from planecal_core.encoder import counts_from_joints
 from planecal_core.hal import open_cell
@@ -15,22 +15,15 @@ from planecal_core.sampling import RunEventKind, calibration_joints, measure_dis
 from planecal_core.sim import LaserEmulator, RtEmulator, SimCell, make_truth
 from planecal_core.truth import load_truth
 
-PROFILE = "profiles/nachi_mc70.toml"
+from tests.support.paths import MC70
+from tests.support.recovery import assert_offsets_recovered
+
+PROFILE = str(MC70)
 
 
 @pytest.fixture(scope="module")
-def profile():
-    return load_profile(PROFILE)
-
-
-def assert_offsets_recovered(profile, samples_path, truth):
-    result = calibrate(profile, load_samples(samples_path, profile))
-    assert result.success
-    for j in (2, 3, 4, 5):
-        i = result.names.index(f"joint{j}")
-        error = result.parameters[i] - truth.offsets(profile)[j - 1]
-        assert abs(error) < 3 * result.std[i], (j, error, result.std[i])
-        assert result.std[i] < 2e-3
+def profile(mc70):
+    return mc70
 
 
 def test_planecal_simulate_then_calibrate_recovers_joints_2_to_5(profile, tmp_path, capsys):

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from planecal_core import load_profile
 from planecal_core.encoder import counts_from_joints, joints_from_counts
 from planecal_core.errors import InputError, PlanningError
 from planecal_core.ik import beam_in_base
@@ -14,8 +13,8 @@ from planecal_core.sensor import beam_from_phi
 
 
 @pytest.fixture(scope="module")
-def profile():
-    return load_profile("profiles/nachi_mc70.toml")
+def profile(mc70):
+    return mc70
 
 
 def start_counts(profile):

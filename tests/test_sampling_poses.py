@@ -4,7 +4,6 @@ import signal
 
 import numpy as np
 import pytest
-from test_sampling_e2e import PROFILE, assert_offsets_recovered
 
 from planecal_core import load_poses, load_samples, save_poses
 from planecal_core.cli import main
@@ -16,6 +15,11 @@ from planecal_core.sampling import RobotPosition, calibration_joints, plan_path,
 from planecal_core.sampling.planner import predicted_distances_mm
 from planecal_core.sensor import beam_from_phi
 from planecal_core.truth import load_truth
+
+from tests.support.paths import MC70, MC70_3PLANES
+from tests.support.recovery import assert_offsets_recovered
+
+PROFILE = str(MC70)
 
 ZERO = np.zeros(6, dtype=np.int64)
 
@@ -263,7 +267,7 @@ def test_bad_pose_input_is_one_line_and_exit_2(tmp_path, capsys):
         sample + ["--count", "3", "--poses", str(good)], capsys)
     assert "one of the arguments --count --poses is required" in one_line_exit_2(simulate, capsys)
     assert "do not apply to --poses" in one_line_exit_2(simulate + ["--poses", str(good), "--perpendicular"], capsys)
-    three = ["--profile", "profiles/nachi_mc70_3planes.toml", "--poses", str(good), "--planes", "2,3"]
+    three = ["--profile", str(MC70_3PLANES), "--poses", str(good), "--planes", "2,3"]
     assert one_line_exit_2(sample + three, capsys).endswith("good.txt: no pose on plane 2,3")
     assert not (tmp_path / "out.txt").exists()
 

@@ -6,7 +6,6 @@ import socket
 import numpy as np
 import pytest
 
-from planecal_core import load_profile
 from planecal_core.encoder import counts_from_joints
 from planecal_core.hal import rt_protocol
 from planecal_core.sampling import calibration_joints
@@ -15,8 +14,8 @@ from planecal_core.truth import load_truth, save_truth
 
 
 @pytest.fixture(scope="module")
-def profile():
-    return load_profile("profiles/nachi_mc70.toml")
+def profile(mc70):
+    return mc70
 
 
 def at_calibration(profile, **options):

@@ -11,7 +11,8 @@ from planecal_core.errors import FitError, InputError
 from planecal_core.profile import dict_from_profile, profile_from_dict
 from planecal_core.report_text import parameter_rows, zero_rows
 from planecal_core.solver import NULL_RCOND, Linearization, SolverOptions
-from synthetic import make_samples, make_truth
+
+from tests.support.synthetic import make_samples, make_truth
 
 
 def options(profile, **changes):

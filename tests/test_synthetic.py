@@ -2,7 +2,8 @@
 
 import numpy as np
 import pytest
-from synthetic import make_samples, make_truth
+
+from tests.support.synthetic import make_samples, make_truth
 
 
 def test_samples_read_the_truth_and_poses_hit_their_plates(mc70_3planes):

@@ -1,7 +1,6 @@
 """The one cell truth: its JSON forms, its checks, and what it says about readings."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,8 +9,7 @@ from planecal_core.errors import InputError
 from planecal_core.sim import make_truth
 from planecal_core.truth import FORMAT, CellTruth, check_truth, load_truth, save_truth, truth_from_dict
 
-ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "examples" / "mc70_truth.json"
+from tests.support.paths import EXAMPLE_TRUTH as EXAMPLE
 
 
 def test_written_form_is_versioned_and_reads_back_the_same(tmp_path, mc70_3planes):

@@ -10,8 +10,8 @@ from planecal_tui import make_app
 from planecal_tui.screens import AnalysisScreen, PathDialog
 from planecal_tui.widgets import PlotView
 
-from conftest import ROOT
-from tui_support import message, settle, type_into, wait_until
+from tests.support.paths import ROOT
+from tests.support.tui import message, settle, type_into, wait_until
 
 PROFILE = ROOT / "profiles" / "nachi_mc70.toml"
 SAMPLES = ROOT / "examples" / "mc70_samples.txt"

@@ -15,8 +15,8 @@ from planecal_tui import CellChoice, command, make_app
 from planecal_tui.command import cell_spec_from_args
 from planecal_tui.screens import OptimizationScreen, ProfileScreen
 
-from conftest import ROOT
-from tui_support import wait_until
+from tests.support.paths import ROOT
+from tests.support.tui import wait_until
 
 
 @pytest.fixture

@@ -28,8 +28,8 @@ from planecal_tui import CellChoice, make_app
 from planecal_tui.screens import OptimizationScreen, PathDialog, SamplingScreen
 from planecal_tui.widgets import CellSettings, CellState, SampleTable
 
-from conftest import ROOT
-from tui_support import message, settle, type_into, wait_until
+from tests.support.paths import ROOT
+from tests.support.tui import message, settle, type_into, wait_until
 
 FAST = 0.001
 

@@ -15,8 +15,8 @@ from planecal_core.sim.backend import SimSpec
 from planecal_tui import CellChoice, make_app
 from planecal_tui.screens.sampling import POLL_PERIOD
 
-from conftest import ROOT
-from tui_support import settle, wait_until
+from tests.support.paths import ROOT
+from tests.support.tui import settle, wait_until
 
 SIZES = [(80, 24), (120, 40)]
 
