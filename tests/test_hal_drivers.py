@@ -3,9 +3,11 @@
 import numpy as np
 import pytest
 
+from planecal_core.encoder import counts_from_joints
 from planecal_core.errors import InputError
 from planecal_core.hal import RtRobot, ZsLaser, open_cell
 from planecal_core.hal.transports import SerialTransport, UdpTransport
+from planecal_core.sampling import calibration_joints
 from planecal_core.sim import LaserEmulator, RtEmulator, SimCell
 
 from tests.support.paths import MC70
@@ -16,9 +18,14 @@ def profile(mc70):
     return mc70
 
 
+def calibration_counts(profile):
+    """The calibration position, where the beam meets the plate, in encoder counts."""
+    return np.rint(counts_from_joints(calibration_joints(profile), profile.zero, profile.gain, profile.coupling))
+
+
 @pytest.fixture
 def emulated(profile):
-    cell = SimCell(profile, seed=2)
+    cell = SimCell(profile, seed=2, start_counts=calibration_counts(profile))
     rt, laser = RtEmulator(cell).start(), LaserEmulator(cell).start()
     yield cell, rt, laser
     rt.close()
@@ -42,13 +49,10 @@ def test_zs_driver_reads_what_the_cell_measures(emulated, profile):
     cell, _, laser = emulated
     driver = ZsLaser(SerialTransport(laser.path, 115200, 0.2))
     try:
+        cell.place(np.rint(profile.zero))
         assert driver.read() is None  # home: the beam misses the plate
         cell.laser_noise_mm = 0.0
-        from planecal_core.encoder import counts_from_joints
-        from planecal_core.sampling import calibration_joints
-
-        cell.place(np.rint(counts_from_joints(calibration_joints(profile), profile.zero, profile.gain,
-                                              profile.coupling)))
+        cell.place(calibration_counts(profile))
         value = driver.read()
         assert value == pytest.approx(cell.distance_mm(), abs=1e-6)  # the protocol's resolution is 1 nm
         assert laser.requests == 2
@@ -60,14 +64,16 @@ def test_open_cell_through_the_emulators_moves_the_robot(emulated, profile):
     cell, rt, laser = emulated
     with open_cell(profile, f"udp://127.0.0.1:{rt.port}?local_port=0", f"serial://{laser.path}?baud=115200",
                    period=0.002, reply_timeout=1.0) as hw:
-        rows = np.array([[50 * k, -50 * k, 0, 0, 0, 0] for k in range(1, 11)])
+        rows = np.array([[50 * k, 50 * k, 0, 0, 0, 0] for k in range(1, 11)])  # the beam stays on the plate
         hw.motion.follow(rows)
         assert hw.motion.wait_idle(2.0)
         assert hw.motion.wait_cycles(40, 2.0)  # the servo lag settles
         status = hw.status()
         assert np.array_equal(status.current - status.reference, rows[-1])
         assert status.connection == "connected" and status.fault is None
-        assert hw.read_laser() is None or 65 <= hw.read_laser() <= 95
+        # The laser of the cell: what the simulated one measures there, to the protocol's 1 nm.
+        cell.laser_noise_mm = 0.0
+        assert hw.read_laser() == pytest.approx(cell.distance_mm(), abs=1e-6) and cell.distance_mm() is not None
     assert hw.status().connection == "closed"
 
 

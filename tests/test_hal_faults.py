@@ -88,8 +88,11 @@ def test_laser_silent_stops_motion_and_keeps_samples(cell_and_hw, tmp_path):
 def test_bit_jump_fault_stops_the_run(cell_and_hw, tmp_path):
     cell, hw = cell_and_hw
     run = run_until_first_sample(hw, tmp_path)
-    while not hw.motion.moving:
+    for _ in range(2500):  # at most 5 s of cycles: the run moves on to its next pose
+        if hw.motion.moving:
+            break
         hw.motion.wait_cycles(1, 1)
+    assert hw.motion.moving, "the run never moved on after its first sample"
     cell.brake("encoder bit-jump error (injected)")
     assert run.join(5)
     assert "bit-jump" in run.snapshot().fault

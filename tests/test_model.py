@@ -68,17 +68,19 @@ def test_layout_names_and_packing():
     np.testing.assert_array_equal(lay.n_tildes(x)[1], [15, 16, 17])
 
 
-def test_batch_beams_equal_a_loop_of_single_poses(mc70, rng):
-    from planecal_core.ik import beam_in_base
+def test_batch_beams_are_the_sensor_carried_by_each_flange_pose(mc70, rng):
+    # Seed eq. 6.15-6.16: o_b = R o + p and z_b = R z, with (R, p) the flange pose of each
+    # pose on its own (ik.beam_in_base is beams_from_joints of one pose, so no check).
+    from planecal_core.kinematics import flange2base
     from planecal_core.model import beams_from_joints
 
     qs = rng.uniform(-1, 1, (8, 6))
     beam = beam_from_phi(mc70.sensor_phi)
     origins, directions = beams_from_joints(mc70.dh, qs, mc70.sensor_origin, beam)
     for q, o, z in zip(qs, origins, directions):
-        o1, z1 = beam_in_base(mc70.dh, q, mc70.sensor_origin, beam)
-        np.testing.assert_allclose(o1, o, atol=1e-15)
-        np.testing.assert_allclose(z1, z, atol=1e-15)
+        flange = flange2base(mc70.dh, q)
+        np.testing.assert_allclose(o, flange[:3, :3] @ mc70.sensor_origin + flange[:3, 3], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(z, flange[:3, :3] @ beam, rtol=0, atol=1e-15)
 
 
 def test_layout_describes_every_parameter():

@@ -84,7 +84,6 @@ def test_calibrated_profile_saves_and_loads_unchanged(tmp_path, mc70):
     "old,new,message",
     [
         ('name = "NACHI MC70"', 'name = "NACHI MC70"\ncolour = "red"', r"robot\.colour: unknown key"),
-        ("range_mm = [65.0, 95.0]", "", None),
         ("phi = [1.2427, -1.0472]", "phi = [1.2427]", r"sensor\.phi: expected an array of 2 numbers"),
         ("phi = [1.2427, -1.0472]", "", r"sensor\.phi: missing"),
         ("{ d = 0.99,", "{ d = 'x',", r"robot\.dh\[3\]\.d: expected a number"),
@@ -108,13 +107,17 @@ def test_profile_errors_name_the_key(tmp_path, old, new, message):
     path = tmp_path / "p.toml"
     assert old in MINIMAL
     path.write_text(MINIMAL.replace(old, new, 1))
-    if message is None:
-        load_profile(path)  # optional key: loads with its default
-        return
     with pytest.raises(InputError, match=message) as info:
         load_profile(path)
     assert str(info.value).startswith(str(path))
     assert "\n" not in str(info.value)
+
+
+def test_an_optional_key_left_out_takes_the_schemas_default(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text(MINIMAL.replace("range_mm = [65.0, 95.0]\n", "", 1))
+    assert "range_mm" not in path.read_text()
+    np.testing.assert_allclose(load_profile(path).sensor_range, [0.065, 0.095], rtol=1e-15)
 
 
 def test_every_problem_is_reported_at_once(tmp_path):

@@ -47,13 +47,12 @@ def emulated_run(profile, tmp_path, count, seed, period):
                        period=period, reply_timeout=1.0) as hw:
             plan = plan_for_cell(hw, "samples", count=count, seed=seed, distance_bias_mm=measure_distance_bias(hw))
             run = run_plan(hw, plan, out)
-            rows = []
-            while True:
-                event = run.events.get(timeout=60)
-                if event.kind is RunEventKind.SAMPLE:
-                    rows.append(event.row)
-                elif event.kind is RunEventKind.DONE:
-                    break
+            # A run says at most: one sample per pose, a fault, done.
+            events = [run.events.get(timeout=60)]
+            while events[-1].kind is not RunEventKind.DONE and len(events) < count + 2:
+                events.append(run.events.get(timeout=60))
+            assert events[-1].kind is RunEventKind.DONE, [e.kind for e in events]
+            rows = [e.row for e in events if e.kind is RunEventKind.SAMPLE]
             snap = run.snapshot()
             assert snap.finished and snap.fault is None and snap.done == snap.total == count
     finally:
