@@ -1,12 +1,11 @@
 """SVG snapshots of every screen at 80x24 and 120x40 (tests/__snapshots__).
 
 Refresh them after a deliberate change of the look with
-``pytest tests/test_tui_snapshots.py --snapshot-update`` and copy the ones
-the user guide shows with ``python tests/test_tui_snapshots.py``.
+``pytest tests/test_tui_snapshots.py --snapshot-update``; the user guide
+shows them from there (docs/user-guide.md), so there is no copy to renew.
 """
 
 import shutil
-import sys
 
 import pytest
 
@@ -92,17 +91,3 @@ def test_analysis(snap_compare, home, size):
         await still(pilot)
 
     assert snap_compare(app, terminal_size=size, run_before=analyse)
-
-
-def copy_to_docs():
-    """Copy the snapshots the user guide shows into docs/images/."""
-    target = ROOT / "docs" / "images"
-    target.mkdir(exist_ok=True)
-    for svg in sorted((ROOT / "tests" / "__snapshots__" / "test_tui_snapshots").glob("*.svg")):
-        copy = target / svg.name.replace("test_", "tui_").replace("[", "_").replace("]", "")
-        shutil.copy(svg, copy)
-        print(copy.relative_to(ROOT))
-
-
-if __name__ == "__main__":
-    sys.exit(copy_to_docs())
