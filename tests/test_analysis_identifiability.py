@@ -14,8 +14,7 @@ from planecal_core.model import ParameterLayout, SystemModel, actuators_from_cou
 from planecal_core.report_text import parameter_rows, zero_rows
 from planecal_core.samples import SampleSet
 from planecal_core.solver import Unidentifiable
-
-from synthetic import make_samples, make_truth
+from tests.support.synthetic import make_samples, make_truth
 
 LASER_NOISE = 2e-6
 
@@ -32,7 +31,7 @@ def test_predicted_std_is_the_calibrations_reported_std(mc70, one_plane):
     result = calibrate(mc70, samples)
     summary = identifiability_of_result(result)
     np.testing.assert_allclose(summary.std, result.std, rtol=1e-6)
-    for i, j in enumerate(result.joints):
+    for j in result.joints:
         assert summary.joint(j).std_counts == pytest.approx(result.encoder_zero_std[j - 1], rel=1e-6)
     # Both are s^2 (J^T J)^-1 at the solution, with s^2 = RSS / (m - n): here from scratch.
     used = result.samples.subset(result.used)

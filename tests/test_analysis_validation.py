@@ -12,8 +12,7 @@ from planecal_core.errors import InputError
 from planecal_core.sim import SimCell
 from planecal_core.sim import make_truth as draw_truth
 from planecal_core.truth import CellTruth, truth_from_dict
-
-from synthetic import make_samples, make_truth
+from tests.support.synthetic import make_samples, make_truth
 
 
 def cell(profile, seed, joints=(2, 3, 4, 5), n=150):

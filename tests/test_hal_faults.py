@@ -9,18 +9,19 @@ import time
 import numpy as np
 import pytest
 
-from planecal_core import load_profile, load_samples
+from planecal_core import load_samples
 from planecal_core.encoder import counts_from_joints
 from planecal_core.hal import MotionLoop, StepGate, open_cell
 from planecal_core.sampling import RunEventKind, calibration_joints, plan_for_cell, run_plan
 from planecal_core.sim import LaserEmulator, RtEmulator, SimCell, SimRobot
+from tests.support.paths import MC70
 
 PERIOD = 0.002
 
 
 @pytest.fixture(scope="module")
-def profile():
-    return load_profile("profiles/nachi_mc70.toml")
+def profile(mc70):
+    return mc70
 
 
 @pytest.fixture
@@ -86,8 +87,11 @@ def test_laser_silent_stops_motion_and_keeps_samples(cell_and_hw, tmp_path):
 def test_bit_jump_fault_stops_the_run(cell_and_hw, tmp_path):
     cell, hw = cell_and_hw
     run = run_until_first_sample(hw, tmp_path)
-    while not hw.motion.moving:
+    for _ in range(2500):  # at most 5 s of cycles: the run moves on to its next pose
+        if hw.motion.moving:
+            break
         hw.motion.wait_cycles(1, 1)
+    assert hw.motion.moving, "the run never moved on after its first sample"
     cell.brake("encoder bit-jump error (injected)")
     assert run.join(5)
     assert "bit-jump" in run.snapshot().fault
@@ -158,7 +162,7 @@ def test_step_gate_holds_a_burst_to_50_counts_per_cycle():
 
 def test_process_killed_mid_run_leaves_a_file_that_loads_and_resumes(tmp_path):
     out = tmp_path / "killed.txt"
-    cmd = [sys.executable, "-m", "planecal_core.cli", "sample", "--profile", "profiles/nachi_mc70.toml",
+    cmd = [sys.executable, "-m", "planecal_core.cli", "sample", "--profile", str(MC70),
            "--count", "4", "--sim", "3", "--cycle-ms", "1", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:

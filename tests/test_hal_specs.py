@@ -14,7 +14,9 @@ from planecal_core.sim.backend import SimSpec
 hosts = st.one_of(st.ip_addresses(v=4).map(str), st.from_regex(r"[a-z][a-z0-9-]{0,10}(\.[a-z]{2,5})?", fullmatch=True))
 udp_specs = st.builds(UdpSpec, hosts, st.integers(1, 65535), st.integers(0, 65535))
 devices = st.from_regex(r"(/dev/tty[A-Za-z]{1,4}[0-9]{0,2}|COM[1-9]|/tmp/a b%c&d)", fullmatch=True)
-serial_specs = st.builds(SerialSpec, devices, st.integers(50, 4_000_000), st.integers(1, 60_000).map(lambda ms: ms / 1e3))
+serial_specs = st.builds(
+    SerialSpec, devices, st.integers(50, 4_000_000), st.integers(1, 60_000).map(lambda ms: ms / 1e3)
+)
 sim_specs = st.builds(SimSpec, st.none() | st.integers(0, 2**32 - 1))
 
 
@@ -77,9 +79,14 @@ def test_command_line_options_take_the_profile_connection_for_what_they_leave_ou
     given_all = CellSpec.from_options(lab, rt="10.0.0.2:7000", local_port=0, laser="/dev/ttyUSB3", baud=38400)
     assert given_all == CellSpec(UdpSpec("10.0.0.2", 7000, 0), SerialSpec("/dev/ttyUSB3", 38400))
     # A serial:// string that names its baud rate keeps it; one that does not takes the option's.
-    assert CellSpec.from_options(ConnectionSection(), rt="h", laser="serial:///dev/x?baud=1200", baud=38400).laser.baud == 1200
+    assert (
+        CellSpec.from_options(ConnectionSection(), rt="h", laser="serial:///dev/x?baud=1200", baud=38400).laser.baud
+        == 1200
+    )
     assert CellSpec.from_options(ConnectionSection(), rt="h", laser="serial:///dev/x", baud=38400).laser.baud == 38400
-    assert CellSpec.from_options(ConnectionSection(), rt="udp://h:1?local_port=2", laser="/dev/x").robot == UdpSpec("h", 1, 2)
+    assert CellSpec.from_options(ConnectionSection(), rt="udp://h:1?local_port=2", laser="/dev/x").robot == UdpSpec(
+        "h", 1, 2
+    )
 
 
 @pytest.mark.parametrize("options, expected", [

@@ -3,8 +3,7 @@ import pytest
 
 from planecal_core.model import ParameterKind, ParameterLayout, SystemModel, actuators_from_counts
 from planecal_core.sensor import beam_from_phi
-
-from synthetic import make_samples, make_truth
+from tests.support.synthetic import make_samples, make_truth
 
 
 def _perturbed_x(model, profile, rng):
@@ -68,17 +67,19 @@ def test_layout_names_and_packing():
     np.testing.assert_array_equal(lay.n_tildes(x)[1], [15, 16, 17])
 
 
-def test_batch_beams_equal_a_loop_of_single_poses(mc70, rng):
-    from planecal_core.ik import beam_in_base
+def test_batch_beams_are_the_sensor_carried_by_each_flange_pose(mc70, rng):
+    # Seed eq. 6.15-6.16: o_b = R o + p and z_b = R z, with (R, p) the flange pose of each
+    # pose on its own (ik.beam_in_base is beams_from_joints of one pose, so no check).
+    from planecal_core.kinematics import flange2base
     from planecal_core.model import beams_from_joints
 
     qs = rng.uniform(-1, 1, (8, 6))
     beam = beam_from_phi(mc70.sensor_phi)
     origins, directions = beams_from_joints(mc70.dh, qs, mc70.sensor_origin, beam)
     for q, o, z in zip(qs, origins, directions):
-        o1, z1 = beam_in_base(mc70.dh, q, mc70.sensor_origin, beam)
-        np.testing.assert_allclose(o1, o, atol=1e-15)
-        np.testing.assert_allclose(z1, z, atol=1e-15)
+        flange = flange2base(mc70.dh, q)
+        np.testing.assert_allclose(o, flange[:3, :3] @ mc70.sensor_origin + flange[:3, 3], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(z, flange[:3, :3] @ beam, rtol=0, atol=1e-15)
 
 
 def test_layout_describes_every_parameter():
@@ -86,16 +87,16 @@ def test_layout_describes_every_parameter():
     params = lay.parameters
     assert [p.index for p in params] == list(range(lay.size))
     assert tuple(p.name for p in params) == lay.names
-    J, O, A, P = (ParameterKind.JOINT_OFFSET, ParameterKind.SENSOR_ORIGIN, ParameterKind.SENSOR_ANGLE,
+    J, S, A, P = (ParameterKind.JOINT_OFFSET, ParameterKind.SENSOR_ORIGIN, ParameterKind.SENSOR_ANGLE,
                   ParameterKind.PLANE)
-    assert [p.kind for p in params] == [J] * 4 + [O] * 3 + [A] * 2 + [P] * 6
+    assert [p.kind for p in params] == [J] * 4 + [S] * 3 + [A] * 2 + [P] * 6
     assert [p.joint for p in params] == [2, 3, 4, 5] + [None] * 11
     assert [p.plane for p in params] == [None] * 9 + [0, 0, 0, 1, 1, 1]
     assert {(p.kind, p.unit, p.display_scale) for p in params} == {
-        (J, "mrad", 1e3), (O, "mm", 1e3), (A, "mrad", 1e3), (P, "1/m", 1.0)}
+        (J, "mrad", 1e3), (S, "mm", 1e3), (A, "mrad", 1e3), (P, "1/m", 1.0)}
     x = lay.pack(np.arange(6.0), [7, 8, 9], [10, 11], [[12, 13, 14], [15, 16, 17]])
     np.testing.assert_array_equal(x[lay.mask(J)], [1, 2, 3, 4])
-    np.testing.assert_array_equal(x[lay.mask(O)], x[lay.origin])
+    np.testing.assert_array_equal(x[lay.mask(S)], x[lay.origin])
     np.testing.assert_array_equal(x[lay.mask(A)], x[lay.phi])
     for p in lay.of_kind(P):
         assert x[p.index] == lay.n_tildes(x)[p.plane][p.index - lay.plane(p.plane).start]

@@ -1,6 +1,5 @@
 import dataclasses
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,10 +8,8 @@ from planecal_core import calibrate, load_profile, save_profile
 from planecal_core.errors import InputError
 from planecal_core.plane import n_tilde_from_point_normal
 from planecal_core.profile import SamplingSection, dict_from_profile, profile_from_dict
-
-from synthetic import make_samples, make_truth
-
-ROOT = Path(__file__).resolve().parents[1]
+from tests.support.paths import PROFILES
+from tests.support.synthetic import make_samples, make_truth
 
 MINIMAL = """
 [robot]
@@ -41,7 +38,7 @@ joints = [2, 3, 4, 5]
 
 @pytest.mark.parametrize("name", ["nachi_mc70.toml", "nachi_mc70_3planes.toml", "ur5.toml"])
 def test_shipped_profiles_load_and_round_trip(tmp_path, name):
-    profile = load_profile(ROOT / "profiles" / name)
+    profile = load_profile(PROFILES / name)
     out = tmp_path / "again.toml"
     save_profile(profile, out)
     again = load_profile(out)
@@ -86,7 +83,6 @@ def test_calibrated_profile_saves_and_loads_unchanged(tmp_path, mc70):
     "old,new,message",
     [
         ('name = "NACHI MC70"', 'name = "NACHI MC70"\ncolour = "red"', r"robot\.colour: unknown key"),
-        ("range_mm = [65.0, 95.0]", "", None),
         ("phi = [1.2427, -1.0472]", "phi = [1.2427]", r"sensor\.phi: expected an array of 2 numbers"),
         ("phi = [1.2427, -1.0472]", "", r"sensor\.phi: missing"),
         ("{ d = 0.99,", "{ d = 'x',", r"robot\.dh\[3\]\.d: expected a number"),
@@ -110,18 +106,24 @@ def test_profile_errors_name_the_key(tmp_path, old, new, message):
     path = tmp_path / "p.toml"
     assert old in MINIMAL
     path.write_text(MINIMAL.replace(old, new, 1))
-    if message is None:
-        load_profile(path)  # optional key: loads with its default
-        return
     with pytest.raises(InputError, match=message) as info:
         load_profile(path)
     assert str(info.value).startswith(str(path))
     assert "\n" not in str(info.value)
 
 
+def test_an_optional_key_left_out_takes_the_schemas_default(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text(MINIMAL.replace("range_mm = [65.0, 95.0]\n", "", 1))
+    assert "range_mm" not in path.read_text()
+    np.testing.assert_allclose(load_profile(path).sensor_range, [0.065, 0.095], rtol=1e-15)
+
+
 def test_every_problem_is_reported_at_once(tmp_path):
     path = tmp_path / "p.toml"
-    path.write_text(MINIMAL.replace("phi = [1.2427, -1.0472]", "phi = 3").replace("joints = [2, 3, 4, 5]", "joints = 'all'"))
+    path.write_text(
+        MINIMAL.replace("phi = [1.2427, -1.0472]", "phi = 3").replace("joints = [2, 3, 4, 5]", "joints = 'all'")
+    )
     with pytest.raises(InputError) as info:
         load_profile(path)
     assert "sensor.phi" in str(info.value) and "calibration.joints" in str(info.value)
@@ -222,7 +224,9 @@ def test_calibrated_plates_keep_their_side_extent_and_names(mc70_3planes):
         np.testing.assert_array_equal(after.size, before.size)
         assert after.name == before.name
     assert same.joints == p.joints
-    only_3 = p.with_calibration(p.zero, p.sensor_origin, p.sensor_phi, [plate.n_tilde for plate in p.planes], joints=[3])
+    only_3 = p.with_calibration(
+        p.zero, p.sensor_origin, p.sensor_phi, [plate.n_tilde for plate in p.planes], joints=[3]
+    )
     assert only_3.joints == only_3.calibration.joints == (3,)
 
 

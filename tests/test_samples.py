@@ -54,8 +54,14 @@ def test_csv_format(tmp_path):
 @pytest.mark.parametrize(
     "body,message",
     [
-        ("q1 q2 q3 q4 q5 q6 Dm\n1 2 x3 4 5 6 80\n", r"s\.txt:2: column 3 \(q3\): expected an integer encoder count, got 'x3'"),
-        ("q1 q2 q3 q4 q5 q6 Dm\n1 2 3 4 5 6 8o.5\n", r"s\.txt:2: column 7 \(Dm\): expected a distance in mm >= 0, got '8o\.5'"),
+        (
+            "q1 q2 q3 q4 q5 q6 Dm\n1 2 x3 4 5 6 80\n",
+            r"s\.txt:2: column 3 \(q3\): expected an integer encoder count, got 'x3'",
+        ),
+        (
+            "q1 q2 q3 q4 q5 q6 Dm\n1 2 3 4 5 6 8o.5\n",
+            r"s\.txt:2: column 7 \(Dm\): expected a distance in mm >= 0, got '8o\.5'",
+        ),
         ("q1 q2 q3 q4 q5 q6 Dm\n1 2 3 4 5 6 -1\n", r"s\.txt:2: column 7 \(Dm\)"),
         ("q1 q2 q3 q4 q5 q6 Dm\n1 2 3 4 5 6 nan\n", r"s\.txt:2: column 7 \(Dm\)"),
         ("q1 q2 q3 q4 q5 q6 Dm\n1 2 3 4 5 6\n", r"s\.txt:2: expected 7 fields, got 6"),

@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from planecal_core import calibrate, load_profile, load_samples
+from planecal_core import load_samples
 from planecal_core.cli import main
 from planecal_core.encoder import counts_from_joints
 from planecal_core.hal import open_cell
@@ -14,23 +14,15 @@ from planecal_core.model import SystemModel, actuators_from_counts
 from planecal_core.sampling import RunEventKind, calibration_joints, measure_distance_bias, plan_for_cell, run_plan
 from planecal_core.sim import LaserEmulator, RtEmulator, SimCell, make_truth
 from planecal_core.truth import load_truth
+from tests.support.paths import MC70
+from tests.support.recovery import assert_offsets_recovered
 
-PROFILE = "profiles/nachi_mc70.toml"
+PROFILE = str(MC70)
 
 
 @pytest.fixture(scope="module")
-def profile():
-    return load_profile(PROFILE)
-
-
-def assert_offsets_recovered(profile, samples_path, truth):
-    result = calibrate(profile, load_samples(samples_path, profile))
-    assert result.success
-    for j in (2, 3, 4, 5):
-        i = result.names.index(f"joint{j}")
-        error = result.parameters[i] - truth.offsets(profile)[j - 1]
-        assert abs(error) < 3 * result.std[i], (j, error, result.std[i])
-        assert result.std[i] < 2e-3
+def profile(mc70):
+    return mc70
 
 
 def test_planecal_simulate_then_calibrate_recovers_joints_2_to_5(profile, tmp_path, capsys):
@@ -54,13 +46,12 @@ def emulated_run(profile, tmp_path, count, seed, period):
                        period=period, reply_timeout=1.0) as hw:
             plan = plan_for_cell(hw, "samples", count=count, seed=seed, distance_bias_mm=measure_distance_bias(hw))
             run = run_plan(hw, plan, out)
-            rows = []
-            while True:
-                event = run.events.get(timeout=60)
-                if event.kind is RunEventKind.SAMPLE:
-                    rows.append(event.row)
-                elif event.kind is RunEventKind.DONE:
-                    break
+            # A run says at most: one sample per pose, a fault, done.
+            events = [run.events.get(timeout=60)]
+            while events[-1].kind is not RunEventKind.DONE and len(events) < count + 2:
+                events.append(run.events.get(timeout=60))
+            assert events[-1].kind is RunEventKind.DONE, [e.kind for e in events]
+            rows = [e.row for e in events if e.kind is RunEventKind.SAMPLE]
             snap = run.snapshot()
             assert snap.finished and snap.fault is None and snap.done == snap.total == count
     finally:

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from planecal_core import load_profile
 from planecal_core.encoder import counts_from_joints, joints_from_counts
 from planecal_core.errors import InputError, PlanningError
 from planecal_core.ik import beam_in_base
@@ -14,8 +13,8 @@ from planecal_core.sensor import beam_from_phi
 
 
 @pytest.fixture(scope="module")
-def profile():
-    return load_profile("profiles/nachi_mc70.toml")
+def profile(mc70):
+    return mc70
 
 
 def start_counts(profile):
@@ -155,10 +154,18 @@ def test_several_planes_are_visited_in_turn(profile):
     second["point"] = [data["plane"][0]["point"][0] + 0.45] + list(data["plane"][0]["point"][1:])
     data["plane"].append(second)
     two = profile_from_dict(data)
-    plan = plan_path(two, RobotPosition(start_counts(two), np.zeros(6, int)), "samples", count=4, planes=parse_planes("all", 2),
-                     seed=4)
+    plan = plan_path(
+        two,
+        RobotPosition(start_counts(two), np.zeros(6, int)),
+        "samples",
+        count=4,
+        planes=parse_planes("all", 2),
+        seed=4,
+    )
     assert [t.plane for t in plan.targets] == [0] * 4 + [1] * 4
-    resumed = plan_path(two, RobotPosition(start_counts(two), np.zeros(6, int)), "samples", count=4, planes=[0, 1], seed=4, skip=6)
+    resumed = plan_path(
+        two, RobotPosition(start_counts(two), np.zeros(6, int)), "samples", count=4, planes=[0, 1], seed=4, skip=6
+    )
     assert [t.plane for t in resumed.targets] == [1, 1]
 
 

@@ -4,7 +4,6 @@ import signal
 
 import numpy as np
 import pytest
-from test_sampling_e2e import PROFILE, assert_offsets_recovered
 
 from planecal_core import load_poses, load_samples, save_poses
 from planecal_core.cli import main
@@ -16,6 +15,10 @@ from planecal_core.sampling import RobotPosition, calibration_joints, plan_path,
 from planecal_core.sampling.planner import predicted_distances_mm
 from planecal_core.sensor import beam_from_phi
 from planecal_core.truth import load_truth
+from tests.support.paths import MC70, MC70_3PLANES
+from tests.support.recovery import assert_offsets_recovered
+
+PROFILE = str(MC70)
 
 ZERO = np.zeros(6, dtype=np.int64)
 
@@ -120,7 +123,9 @@ def test_colliding_and_out_of_limit_poses_are_skipped_counted_and_named(mc70, fr
     beyond[0] = np.rint(counts_from_joints(np.r_[mc70.joint_limits[0, 1] + 0.01, np.zeros(5)], mc70.zero,
                                            mc70.gain, mc70.coupling))[0]
     given = np.vstack([counts[:2], touching_plate(mc70), counts[2:5], beyond, counts[5:]])
-    plan = plan_path(mc70, RobotPosition(start_counts(mc70), ZERO), "poses", poses=(given, np.zeros(len(given), dtype=int)))
+    plan = plan_path(
+        mc70, RobotPosition(start_counts(mc70), ZERO), "poses", poses=(given, np.zeros(len(given), dtype=int))
+    )
     assert plan.rejected == 1 and plan.unreachable == 1
     assert [s.index for s in plan.skipped] == [2, 6]
     assert "collides" in plan.skipped[0].reason and "vs plate 1" in plan.collision_messages[0]
@@ -138,14 +143,18 @@ def test_a_resumed_plan_of_poses_continues_after_the_poses_taken(mc70, free_pose
     np.testing.assert_array_equal([t.counts for t in resumed.targets], [t.counts for t in full.targets[3:]])
     assert resumed.rejected == 0 and not resumed.skipped  # the collision was before the poses taken
     assert_steps_within_limit(resumed)
-    assert not plan_path(mc70, RobotPosition(start_counts(mc70), ZERO), "poses", poses=(given, given_planes), skip=10).targets
+    assert not plan_path(
+        mc70, RobotPosition(start_counts(mc70), ZERO), "poses", poses=(given, given_planes), skip=10
+    ).targets
 
 
 def test_poses_are_filtered_by_plane(mc70_3planes):
     found = plan_path(mc70_3planes, RobotPosition(start_counts(mc70_3planes), ZERO), "samples", count=2, seed=4)
     counts = np.array([t.counts for t in found.targets])
     planes = np.array([t.plane for t in found.targets])
-    plan = plan_path(mc70_3planes, RobotPosition(start_counts(mc70_3planes), ZERO), "poses", planes=[1, 2], poses=(counts, planes))
+    plan = plan_path(
+        mc70_3planes, RobotPosition(start_counts(mc70_3planes), ZERO), "poses", planes=[1, 2], poses=(counts, planes)
+    )
     np.testing.assert_array_equal([t.counts for t in plan.targets], counts[planes > 0])
     assert [t.plane for t in plan.targets] == [1, 1, 2, 2]
     assert_steps_within_limit(plan)
@@ -263,7 +272,7 @@ def test_bad_pose_input_is_one_line_and_exit_2(tmp_path, capsys):
         sample + ["--count", "3", "--poses", str(good)], capsys)
     assert "one of the arguments --count --poses is required" in one_line_exit_2(simulate, capsys)
     assert "do not apply to --poses" in one_line_exit_2(simulate + ["--poses", str(good), "--perpendicular"], capsys)
-    three = ["--profile", "profiles/nachi_mc70_3planes.toml", "--poses", str(good), "--planes", "2,3"]
+    three = ["--profile", str(MC70_3PLANES), "--poses", str(good), "--planes", "2,3"]
     assert one_line_exit_2(sample + three, capsys).endswith("good.txt: no pose on plane 2,3")
     assert not (tmp_path / "out.txt").exists()
 

@@ -6,7 +6,6 @@ import socket
 import numpy as np
 import pytest
 
-from planecal_core import load_profile
 from planecal_core.encoder import counts_from_joints
 from planecal_core.hal import rt_protocol
 from planecal_core.sampling import calibration_joints
@@ -15,8 +14,8 @@ from planecal_core.truth import load_truth, save_truth
 
 
 @pytest.fixture(scope="module")
-def profile():
-    return load_profile("profiles/nachi_mc70.toml")
+def profile(mc70):
+    return mc70
 
 
 def at_calibration(profile, **options):
@@ -45,7 +44,7 @@ def test_encoders_are_integer_counts_following_with_a_lag(profile):
     cell = SimCell(profile, seed=1)
     ref, cur = cell.command(np.array([50, 0, 0, 0, 0, 0]))
     assert cur.dtype == np.int64 and 0 < cur[0] - ref[0] < 50
-    for k in range(2, 40):
+    for _ in range(2, 40):
         ref, cur = cell.command(np.array([50, 0, 0, 0, 0, 0]))
     assert cur[0] - ref[0] == 50
 

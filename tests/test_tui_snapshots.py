@@ -1,12 +1,11 @@
 """SVG snapshots of every screen at 80x24 and 120x40 (tests/__snapshots__).
 
 Refresh them after a deliberate change of the look with
-``pytest tests/test_tui_snapshots.py --snapshot-update`` and copy the ones
-the user guide shows with ``python tests/test_tui_snapshots.py``.
+``pytest tests/test_tui_snapshots.py --snapshot-update``; the user guide
+shows them from there (docs/user-guide.md), so there is no copy to renew.
 """
 
 import shutil
-import sys
 
 import pytest
 
@@ -14,9 +13,8 @@ from planecal_core.hal import CellSpec
 from planecal_core.sim.backend import SimSpec
 from planecal_tui import CellChoice, make_app
 from planecal_tui.screens.sampling import POLL_PERIOD
-
-from conftest import ROOT
-from tui_support import settle, wait_until
+from tests.support.paths import ROOT
+from tests.support.tui import settle, wait_until
 
 SIZES = [(80, 24), (120, 40)]
 
@@ -92,17 +90,3 @@ def test_analysis(snap_compare, home, size):
         await still(pilot)
 
     assert snap_compare(app, terminal_size=size, run_before=analyse)
-
-
-def copy_to_docs():
-    """Copy the snapshots the user guide shows into docs/images/."""
-    target = ROOT / "docs" / "images"
-    target.mkdir(exist_ok=True)
-    for svg in sorted((ROOT / "tests" / "__snapshots__" / "test_tui_snapshots").glob("*.svg")):
-        copy = target / svg.name.replace("test_", "tui_").replace("[", "_").replace("]", "")
-        shutil.copy(svg, copy)
-        print(copy.relative_to(ROOT))
-
-
-if __name__ == "__main__":
-    sys.exit(copy_to_docs())
