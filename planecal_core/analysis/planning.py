@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..calibration import calibrate, solver_options
-from ..errors import InputError
+from ..errors import FitError, InputError
 from ..model import ParameterKind, SystemModel, actuators_from_counts
 from ..samples import SampleSet
 from ..solver import find_unidentifiable
@@ -208,6 +208,11 @@ def simulated_spread(profile: Profile, truth: CellTruth, counts: NDArray[np.int6
     -------
     ndarray, shape (n_joints,)
         rad.
+
+    Raises
+    ------
+    FitError
+        Fewer than two of the simulated calibrations succeeded.
     """
     # Simulated readings have no outliers to eliminate.
     options = replace(solver_options(profile), eliminate_outliers=False)
@@ -220,7 +225,7 @@ def simulated_spread(profile: Profile, truth: CellTruth, counts: NDArray[np.int6
         if result.success:
             offsets.append(result.corrections[result.layout.mask(ParameterKind.JOINT_OFFSET)])
     if len(offsets) < 2:
-        raise InputError("simulated calibrations failed; check the candidates against the profile")
+        raise FitError("simulated calibrations failed; check the candidates against the profile")
     return np.std(offsets, axis=0, ddof=1)
 
 

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..calibration import CalibrationResult, calibrate
 from ..encoder import counts_from_joints, joints_from_counts
-from ..errors import InputError
+from ..errors import FitError, InputError
 from ..ik import joints_for_beam
 from ..model import SystemModel, actuators_from_counts, beams_from_joints
 from ..plane import distances_to_plane, n_tilde_from_point_normal
@@ -109,6 +109,13 @@ def holdout_validation(profile: Profile, samples: SampleSet, train: int | float 
     Returns
     -------
     HoldoutResult
+
+    Raises
+    ------
+    InputError
+        A training share that leaves no sample to fit or none to validate.
+    FitError
+        The calibration on the training samples failed.
     """
     n = len(samples)
     n_train = int(round(train * n)) if isinstance(train, float) else int(train)
@@ -119,7 +126,7 @@ def holdout_validation(profile: Profile, samples: SampleSet, train: int | float 
     train_index, test_index = np.sort(order[:n_train]), np.sort(order[n_train:])
     result = calibrate(profile, samples.subset(train_index), joints)
     if not result.success:
-        raise InputError(f"hold-out: the calibration on {n_train} samples failed ({result.reason})")
+        raise FitError(f"hold-out: the calibration on {n_train} samples failed ({result.reason})")
     model = SystemModel.from_profile(profile, result.joints)
     test = samples.subset(test_index)
     actuators = actuators_from_counts(test.counts, profile.zero, profile.gain)
