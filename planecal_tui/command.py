@@ -9,19 +9,19 @@ from __future__ import annotations
 
 import argparse
 
-from planecal_core.cli import number
+from planecal_core.cli import arg
 from planecal_core.hal import CellSpec, ConnectionSettings
 from planecal_core.profile import ConnectionSection
+from planecal_core.workflows import open_profile, options
 
-_seed = number(int, lambda v: v >= 0, "a whole-number seed >= 0")
 
-
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add ``planecal tui`` to the command line's sub-commands."""
     p = sub.add_parser("tui", help="open the terminal application (sampling, optimization)")
     p.add_argument("--profile", help="robot and cell profile (a TOML file or a name such as nachi_mc70); without "
                                      "it the profile picker opens")
     cell = p.add_mutually_exclusive_group()
-    cell.add_argument("--sim", nargs="?", type=_seed, const=0, metavar="SEED",
+    cell.add_argument("--sim", nargs="?", type=arg(options.seed), const=0, metavar="SEED",
                       help="use the simulated cell with this seed (the default, seed 0)")
     cell.add_argument("--rt", metavar="HOST[:PORT]", help="the real cell's RT system (UDP)")
     p.add_argument("--laser", metavar="DEVICE", help="the laser's serial port or pyserial URL (with --rt)")
@@ -42,12 +42,11 @@ def cell_spec_from_args(args: argparse.Namespace, connection: ConnectionSettings
 
 
 def run(args: argparse.Namespace) -> int:
-    from planecal_core import load_profile
-
+    """Open the application until the operator quits; its exit status."""
     from .app import make_app
     from .session import CellChoice
 
-    profile = None if args.profile is None else load_profile(args.profile)
+    profile = None if args.profile is None else open_profile(args.profile)
     connection = ConnectionSection() if profile is None else profile.connection
     app = make_app(profile=profile, cell=CellChoice(cell_spec_from_args(args, connection)), samples=args.samples)
     app.run()

@@ -11,6 +11,7 @@ from planecal_core.errors import InputError
 from planecal_core.hal import CellSpec, SerialSpec, UdpSpec
 from planecal_core.profile_search import config_dir, find_profile, packaged_dir, profile_dirs
 from planecal_core.sim.backend import SimSpec
+from planecal_core.workflows import open_profile
 from planecal_tui import CellChoice, command, make_app
 from planecal_tui.command import cell_spec_from_args
 from planecal_tui.screens import OptimizationScreen, ProfileScreen
@@ -131,5 +132,6 @@ def test_planecal_without_arguments_opens_the_tui_on_the_simulated_cell(monkeypa
     assert main([]) == 0
     (args,) = seen
     assert (args.command, DEFAULT_ARGV[:3]) == ("tui", ("tui", "--profile", "nachi_mc70"))
-    assert args.profile == find_profile("nachi_mc70") == packaged_dir() / "nachi_mc70.toml"
+    # The command opens the profile it names: the packaged one.
+    assert open_profile(args.profile).path == find_profile("nachi_mc70") == packaged_dir() / "nachi_mc70.toml"
     assert cell_spec_from_args(args) == CellSpec(SimSpec(0))

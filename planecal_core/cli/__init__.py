@@ -7,11 +7,18 @@ those other packages register in the entry-point group ``planecal.commands``
 imports it). ``planecal`` without arguments runs `DEFAULT_ARGV` when its
 command is installed.
 
-Every sub-command's ``--profile`` names a file or a profile by name
-(``nachi_mc70``, see `planecal_core.profile_search`); `main` finds the file
-before the command runs. Errors (`PlanecalError`) end with one line on
-stderr and the error type's `exit_code` (2 for input, 1 for a device, a plan
-or a fit that failed), never a traceback.
+The commands are thin: they read their options (with the parsers of
+`planecal_core.workflows.options`, as argparse types through `arg`) into a
+request, run a workflow of `planecal_core.workflows` and print its outcome.
+Every ``--profile`` names a file or a profile by name (``nachi_mc70``):
+`planecal_core.workflows.open_profile` loads it.
+
+Exit status: 0 when the command did its job; 2 for input that cannot be
+used (a bad option is argparse's one line; a file, a key or a model is the
+error's, `InputError` and `ModelError`); 1 when a device failed, a plan
+could not be made or a fit failed (`DeviceError`, `PlanningError`,
+`FitError`), each ending with one line on stderr (the error type's
+`exit_code`), never a traceback; 130 when interrupted.
 """
 
 from __future__ import annotations
@@ -26,8 +33,7 @@ from types import ModuleType
 from typing import NoReturn
 
 from ..errors import PlanecalError
-from ..profile_search import find_profile
-from ._args import number
+from ._args import arg
 
 #: The entry-point group of sub-commands from other packages: name the command, value its module.
 COMMAND_GROUP = "planecal.commands"
@@ -70,9 +76,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        if getattr(args, "profile", None) is not None:
-            args.profile = find_profile(args.profile)
-        return args.run(args)
+        return int(args.run(args))
     except PlanecalError as exc:
         print(f"planecal {args.command}: {exc}", file=sys.stderr)
         return exc.exit_code
@@ -81,4 +85,4 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
-__all__ = ["COMMAND_GROUP", "DEFAULT_ARGV", "build_parser", "commands", "main", "number"]
+__all__ = ["COMMAND_GROUP", "DEFAULT_ARGV", "arg", "build_parser", "commands", "main"]

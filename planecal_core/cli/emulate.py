@@ -13,25 +13,30 @@ import threading
 
 from ..errors import InputError
 from ..hal.motion_process import raise_priority
-from ..profile import load_profile
+from ..hal.rt_protocol import RT_PORT
 from ..sim import LaserEmulator, RtEmulator, SimCell, make_truth
 from ..truth import save_truth
+from ..workflows import open_profile, options
+from ._args import arg, seed
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add ``planecal emulate`` to the command line's sub-commands."""
     p = sub.add_parser("emulate", help="serve a simulated cell over UDP (rt) and a pty (laser)")
     p.add_argument("devices", nargs="+", choices=("rt", "laser"), help="what to serve: rt, laser or both")
     p.add_argument("--profile", required=True, help="robot and cell profile (TOML), or a packaged one by name")
-    p.add_argument("--seed", type=int, default=0, help="seeds the hidden truth and the noise")
-    p.add_argument("--rt-port", type=int, default=5555, help="UDP port of the RT system (0: any free one)")
-    p.add_argument("--reply-port", type=int, default=None,
+    p.add_argument("--seed", type=seed, default=0, help="seeds the hidden truth and the noise")
+    p.add_argument("--rt-port", type=arg(options.local_port), default=RT_PORT,
+                   help=f"UDP port of the RT system (default {RT_PORT}; 0: any free one)")
+    p.add_argument("--reply-port", type=arg(options.rt_port), default=None,
                    help="answer to this port (the real RT system answers to 5556) instead of the sender's")
     p.add_argument("--truth", metavar="TRUTH.json", help="write the hidden truth here")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    profile = load_profile(args.profile)
+    """Serve the devices until Ctrl-C or SIGTERM; the exit status."""
+    profile = open_profile(args.profile)
     truth = make_truth(profile, args.seed)
     if args.truth:
         save_truth(truth, args.truth)

@@ -9,39 +9,35 @@ import sys
 import numpy as np
 
 from ..analysis.planning import CRITERIA, compare_designs, plan_poses
-from ..profile import load_profile
 from ..samples import load_poses, save_poses
 from ..truth import CellTruth, check_truth, load_truth
-from .analyze import _nonneg_int
-from ._args import joint_list, number, positive_int
+from ..workflows import open_profile, options
+from ._args import arg, joint_list, positive_int, seed
 
 
-_noise_mm = number(float, lambda v: 0 < v < 10, "a reading noise in mm between 0 and 10")
-
-
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``planecal plan`` to the command line's sub-commands."""
     p = sub.add_parser("plan", help="choose N sample poses from candidates to determine the offsets best")
     p.add_argument("candidates", help="candidate poses: a sample file or a pose file (q1..q6 plane)")
-    p.add_argument("--profile", required=True, help="robot and cell profile (TOML)")
+    p.add_argument("--profile", required=True, help="robot and cell profile (TOML), or a packaged one by name")
     p.add_argument("--count", type=positive_int, required=True, metavar="N", help="poses to choose")
     p.add_argument("--out", metavar="POSES.txt", help="write the chosen poses (q1..q6 plane)")
     p.add_argument("--criterion", choices=CRITERIA, default="joints",
                    help="joints: smallest joint offset variance (default); d: D-optimal on all parameters")
-    p.add_argument("--noise-mm", type=_noise_mm, default=0.01, metavar="MM",
+    p.add_argument("--noise-mm", type=arg(options.noise_mm), default=0.01, metavar="MM",
                    help="reading noise for the predicted precision (default 0.01)")
     p.add_argument("--joints", type=joint_list, help="1-based joints to calibrate (default: profile)")
     p.add_argument("--compare", metavar="TRUTH.json",
                    help="simulated cell's truth: compare planned and random poses by simulated calibrations")
     p.add_argument("--repeats", type=positive_int, default=30, help="simulated calibrations for --compare")
-    p.add_argument("--seed", type=_nonneg_int, default=0, help="random seed of --compare (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="random seed of --compare (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Plan, and compare with random poses on the truth of ``--compare``; the exit status."""
-    profile = load_profile(args.profile)
+    profile = open_profile(args.profile)
     candidates = load_poses(args.candidates, profile)
     for warning in candidates.warnings:
         print(f"warning: {warning}", file=sys.stderr)
