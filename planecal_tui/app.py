@@ -6,13 +6,16 @@ import asyncio
 import signal
 from collections.abc import Iterable
 from pathlib import Path
+from typing import ClassVar
 
-from textual.app import App, SystemCommand
-from textual.binding import Binding
+from textual.app import SystemCommand
+from textual.binding import Binding, BindingType
+from textual.screen import Screen
 
-from planecal_core import Profile, load_profile
-from planecal_core.profile_search import find_profile
+from planecal_core import Profile
+from planecal_core.workflows import open_profile
 
+from .base import SessionApp
 from .screens import AnalysisScreen, OptimizationScreen, ProfileScreen, SamplingScreen
 from .session import CellChoice, Session
 
@@ -25,49 +28,47 @@ SCREENS = (
 )
 
 
-class PlanecalApp(App):
-    """The operator's application: one screen per step of the calibration."""
+class PlanecalApp(SessionApp):
+    """The operator's application: one screen per step of the calibration.
+
+    Parameters
+    ----------
+    session : Session
+    start : str
+        The first screen's mode (``"profiles"``, ``"sampling"``, ...).
+    """
 
     TITLE = "planecal"
     CSS_PATH = "app.tcss"
     MODES = {"profiles": ProfileScreen, "sampling": SamplingScreen, "optimization": OptimizationScreen,
              "analysis": AnalysisScreen}
-    BINDINGS = [Binding(key, f"switch_mode('{mode}')", label) for mode, key, label, _ in SCREENS]
+    BINDINGS: ClassVar[list[BindingType]] = [Binding(key, f"switch_mode('{mode}')", label)
+                                             for mode, key, label, _ in SCREENS]
 
-    def __init__(self, session, start="profiles"):
-        super().__init__()
-        self.session = session
+    def __init__(self, session: Session, start: str = "profiles") -> None:
+        super().__init__(session)
         self.start = start
 
-    def on_mount(self):
+    def on_mount(self) -> None:
         self.update_subtitle()
         self.switch_mode(self.start)
         hangup = getattr(signal, "SIGHUP", None)
         if hangup is not None:
             asyncio.get_running_loop().add_signal_handler(hangup, self.hang_up)
 
-    def on_unmount(self):
+    def on_unmount(self) -> None:
         hangup = getattr(signal, "SIGHUP", None)
         if hangup is not None:
             asyncio.get_running_loop().remove_signal_handler(hangup)
         self.session.close()
 
-    def hang_up(self):
+    def hang_up(self) -> None:
         """The terminal went away (a dropped SSH session): stop the robot, then quit."""
         self.session.stop()
         self.exit(return_code=129)
 
-    def use_profile(self, profile):
-        """Make `profile` the one every screen works with."""
-        self.session.use_profile(profile)
-        self.update_subtitle()
-
-    def update_subtitle(self):
-        profile = self.session.profile
-        name = profile.name if profile is not None else "no profile"
-        self.sub_title = f"{name} · {self.session.cell.describe()}"
-
-    def get_system_commands(self, screen):
+    def get_system_commands(self, screen: Screen[object]) -> Iterable[SystemCommand]:
+        """Textual's commands, then one per screen."""
         yield from super().get_system_commands(screen)
         for mode, key, label, help_text in SCREENS:
             yield SystemCommand(f"{label} screen ({key.upper()})", help_text, lambda m=mode: self.switch_mode(m))
@@ -111,7 +112,7 @@ def make_app(profile: Profile | str | Path | None = None, cell: CellChoice | Non
     if samples is not None:
         session.last_samples = Path(samples)
     if isinstance(profile, (str, Path)):
-        profile = load_profile(find_profile(profile))
+        profile = open_profile(profile)
     if profile is not None:
         session.use_profile(profile)
     if start is None:

@@ -1,37 +1,38 @@
-"""Reading numbers from the screens' input fields, with errors that name them."""
+"""Reading the screens' input fields with the workflows' option parsers, with errors that name the field."""
 
 from __future__ import annotations
 
-import math
+from collections.abc import Callable
+from typing import TypeVar
+
+from textual.widgets import Input
+
+from planecal_core.workflows.options import OptionError
+
+T = TypeVar("T")
 
 
 class FieldError(Exception):
     """A field holds a value that cannot be used; the message names the field."""
 
 
-def read_number(field, name, expected, kind=float, test=None):
-    """The value of an `Input` as `kind`, checked by `test`.
+def read_field(field: Input, label: str, parse: Callable[[str], T]) -> T:
+    """The value of an `Input` read by `parse` (one of `planecal_core.workflows.options`).
 
     Parameters
     ----------
     field : textual.widgets.Input
-    name : str
-        The field's label, for the message.
-    expected : str
-        What it must hold, e.g. ``"a number >= 0"``.
-    kind : type
-        ``int`` or ``float``.
-    test : callable (value) -> bool, optional
+    label : str
+        The field's name, for the message.
+    parse : callable (str) -> value
+        Raises `OptionError` with what was expected.
 
     Raises
     ------
     FieldError
+        ``label: expected ..., got '...'``: the command line's message for the same option.
     """
-    text = field.value.strip()
     try:
-        value = kind(text)
-    except ValueError:
-        raise FieldError(f"{name}: expected {expected}, got {text!r}") from None
-    if not math.isfinite(value) or (test is not None and not test(value)):
-        raise FieldError(f"{name}: expected {expected}, got {text!r}")
-    return value
+        return parse(field.value.strip())
+    except OptionError as exc:
+        raise FieldError(f"{label}: {exc}") from None

@@ -9,14 +9,26 @@ in module state, so figures are drawn only from Textual's thread.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import plotext as plt
+from numpy.typing import NDArray
 
 from planecal_core.report_text import histogram_counts
 
 #: Below this many cells a plot is unreadable; the widget says so instead.
 MIN_WIDTH, MIN_HEIGHT = 24, 7
+#: What a figure plots: measured values, or counts such as subset sizes and iterations.
+Numbers = NDArray[np.float64] | NDArray[np.int64]
+
+
+class Figure(Protocol):
+    """What `render` draws: a figure that draws itself into plotext's current plot."""
+
+    def draw(self) -> bool:
+        """Draw into plotext's figure; False when there is nothing finite to draw."""
+        ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,10 +41,11 @@ class Histogram:
     bins : int
     """
 
-    values: np.ndarray
+    values: Numbers
     bins: int = 20
 
-    def draw(self):
+    def draw(self) -> bool:
+        """Bars of the counts, four labelled ticks."""
         if not np.isfinite(np.asarray(self.values, dtype=float)).any():
             return False
         counts, edges = histogram_counts(self.values, bins=self.bins)
@@ -54,12 +67,13 @@ class Curve:
     log_y : bool
     """
 
-    x: np.ndarray
-    y: np.ndarray
+    x: Numbers
+    y: Numbers
     xlabel: str
     log_y: bool = False
 
-    def draw(self):
+    def draw(self) -> bool:
+        """The finite points (positive ones on a log axis), joined."""
         x = np.asarray(self.x, dtype=float)
         y = np.asarray(self.y, dtype=float)
         keep = np.isfinite(x) & np.isfinite(y) & ((y > 0) if self.log_y else True)
@@ -86,13 +100,14 @@ class Lines:
     log_y : bool
     """
 
-    x: np.ndarray
-    ys: np.ndarray
-    labels: list
+    x: Numbers
+    ys: Numbers
+    labels: list[str]
     xlabel: str
     log_y: bool = False
 
-    def draw(self):
+    def draw(self) -> bool:
+        """One line per series, through its finite points."""
         x = np.asarray(self.x, dtype=float)
         drawn = False
         if self.log_y:
@@ -106,14 +121,14 @@ class Lines:
         return drawn
 
 
-def _tick(value, ticks):
+def _tick(value: float, ticks: NDArray[np.float64]) -> str:
     """A short label: as many decimals as the tick spacing needs."""
     step = abs(ticks[1] - ticks[0]) if len(ticks) > 1 else abs(value)
     decimals = max(0, min(6, 1 - int(np.floor(np.log10(step))))) if step > 0 else 0
     return f"{value:.{decimals}f}"
 
 
-def render(figure, title, width, height):
+def render(figure: Figure, title: str, width: int, height: int) -> str | None:
     """Draw `figure` in a `width` x `height` cell box.
 
     Parameters
@@ -136,6 +151,6 @@ def render(figure, title, width, height):
     plt.plotsize(width, height)
     plt.title(title)
     drawn = figure.draw()
-    text = plt.build() if drawn else None
+    text: str | None = plt.build() if drawn else None
     plt.clear_figure()
     return text

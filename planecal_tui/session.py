@@ -6,16 +6,21 @@ The screens read and set these; the work itself is planecal_core's.
 from __future__ import annotations
 
 import multiprocessing
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TypeVar
 
-from planecal_core import DeviceError, PlanecalError, Profile, load_profile, profile_search
+from planecal_core import CellTruth, DeviceError, PlanecalError, Profile, load_profile, profile_search
 from planecal_core.hal import CYCLE, REPLY_TIMEOUT, Cell, CellSpec, open_cell
-from planecal_core.sampling import Plan, PlanKind, plan_path, robot_position
+from planecal_core.sampling import Plan, PlanKind, RobotPosition, SamplingRun, robot_position
 from planecal_core.sim.backend import SimSpec
 from planecal_core.spawning import real_stderr
+from planecal_core.workflows import Analysis, CalibrationOutcome, CheckedPoses, plan_move, plan_samples
+from planecal_core.workflows.sampling import Seed
+
+P = TypeVar("P")
 
 #: The simulated robot answers from a thread of this process, which a busy
 #: machine or a redrawing screen can keep from running for longer than the
@@ -47,6 +52,7 @@ class ProfileEntry:
 
     @property
     def title(self) -> str:
+        """The profile's robot, or why it cannot be used."""
         return self.profile.name if self.profile is not None else "(cannot be loaded)"
 
 
@@ -100,12 +106,14 @@ class CellChoice:
 
     @property
     def reply_timeout(self) -> float:
+        """s of silence from the robot that stop the motion."""
         if self.timeout is not None:
             return self.timeout
         return SIM_REPLY_TIMEOUT if self.simulated else REPLY_TIMEOUT
 
     @property
     def simulated(self) -> bool:
+        """The simulated cell (not the real RT system)."""
         return isinstance(self.spec.robot, SimSpec)
 
     @property
@@ -120,6 +128,7 @@ class CellChoice:
         return self.seed if self.pose_seed is None else self.pose_seed
 
     def describe(self) -> str:
+        """The cell in a few words, for the header and the messages."""
         if self.simulated:
             return f"simulated cell (seed {'random' if self.seed is None else self.seed})"
         laser = "its own laser" if self.spec.laser is None else self.spec.laser.name
@@ -155,10 +164,13 @@ class Session:
         The open cell (the sampling screen opens it).
     run : SamplingRun or None
         The move or sampling under way.
-    result : CalibrationResult or None
+    calibration : CalibrationOutcome or None
         The last successful optimization (the analysis screen's input).
-    analysis : SubsetAnalysis or None
-        The last subset analysis of `result` (goes into the report).
+    analysis : Analysis or None
+        The last analysis of `calibration` (its subsets go into the report).
+    truths : dict of Path to CellTruth
+        The hidden truth of each file sampled on a simulated cell, by its
+        resolved path (its report then has the accuracy and the gauge block).
     """
 
     profile: Profile | None = None
@@ -169,9 +181,10 @@ class Session:
     last_samples: Path | None = None
     profile_generation: int = 0
     link: Cell | None = None
-    run: Any = None
-    result: Any = None
-    analysis: Any = None
+    run: SamplingRun | None = None
+    calibration: CalibrationOutcome | None = None
+    analysis: Analysis | None = None
+    truths: dict[Path, CellTruth] = field(default_factory=dict)
     _planner: ProcessPoolExecutor | None = None
 
     def use_profile(self, profile: Profile | None) -> None:
@@ -181,6 +194,7 @@ class Session:
 
     @property
     def moving(self) -> bool:
+        """A move or a sampling run is under way."""
         return self.run is not None and not self.run.finished
 
     def stop(self) -> None:
@@ -204,14 +218,20 @@ class Session:
             self._planner.shutdown(cancel_futures=True)
             self._planner = None
 
-    def plan(self, kind: PlanKind | str, **options: Any) -> Plan:
-        """`plan_path` from where the open cell's robot is, computed in a process of its own.
+    def plan_move(self, kind: PlanKind, seed: Seed = None) -> Plan:
+        """`planecal_core.workflows.plan_move` from where the open cell's robot is (see `_in_planner`).
 
-        Planning is up to seconds of numpy; in this process it would share
-        the interpreter lock with the motion loop and the screen. The other
-        process gets what the planner reads: the profile and the robot's
-        `RobotPosition`. `options` are `plan_path`'s. Blocks: call it from a
-        worker thread.
+        Raises
+        ------
+        DeviceError
+            No cell, or a faulted one.
+        PlanningError
+            From the planner.
+        """
+        return self._in_planner(plan_move, kind, seed)
+
+    def plan_samples(self, poses: CheckedPoses, bias_mm: float = 0.0) -> Plan:
+        """`planecal_core.workflows.plan_samples` from where the open cell's robot is (see `_in_planner`).
 
         Raises
         ------
@@ -220,15 +240,30 @@ class Session:
         InputError, PlanningError
             From the planner.
         """
+        return self._in_planner(plan_samples, poses, 0, bias_mm)
+
+    def _in_planner(self, step: Callable[..., P], *args: object) -> P:
+        """``step(profile, position, *args)``, computed in a process of its own.
+
+        Planning is up to seconds of numpy; in this process it would share
+        the interpreter lock with the motion loop and the screen. The other
+        process gets what the planner reads: the profile, the robot's
+        `RobotPosition` and `args`. Blocks: call it from a worker thread.
+
+        Raises
+        ------
+        DeviceError
+            No cell, or a faulted one.
+        """
         link = self.link
         if link is None:
             raise DeviceError("not connected to the cell")
-        position = robot_position(link)
+        position: RobotPosition = robot_position(link)
         # Starting the pool starts processes that inherit stderr, which
         # Textual has replaced with a capture that has no file descriptor.
         with real_stderr():
             if self._planner is None:
                 # spawn, not fork: this process has the motion loop's threads.
                 self._planner = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
-            future = self._planner.submit(plan_path, link.profile, position, kind, **options)
+            future = self._planner.submit(step, link.profile, position, *args)
         return future.result()

@@ -62,8 +62,9 @@ async def test_analysis_needs_an_optimization_and_good_sizes():
     async with app.run_test(size=(80, 24)) as pilot:
         await pilot.press("ctrl+r")
         assert "No optimization yet" in message(app)
-        app.session.result = object()  # anything: the sizes are checked first
+        app.session.calibration = object()  # anything: the sizes are checked first
         app.screen.query_one("#sizes", Input).focus()
         await type_into(pilot, "ten")
         await pilot.press("ctrl+r")
-        assert message(app) == "Subset sizes: expected sizes such as 30,50,100, got 'ten'"
+        # The command line's message for --sizes, after the field's name.
+        assert message(app) == "Subset sizes: expected subset sizes like 30,50,100,150, got 'ten'"

@@ -93,7 +93,7 @@ async def test_bad_control_values_are_named():
             ("outlier_sigma", "abc", "Outlier threshold: expected a number of standard deviations >= 0 (0 = off), "
                                      "got 'abc'"),
             ("improvement_limit", "-1", "Improvement limit: expected a number >= 0, got '-1'"),
-            ("max_iterations", "2.5", "Max iterations: expected a positive whole number, got '2.5'"),
+            ("max_iterations", "2.5", "Max iterations: expected a positive integer, got '2.5'"),
         ]:
             app.screen.query_one(f"#{field}", Input).focus()
             await type_into(pilot, value)

@@ -242,7 +242,7 @@ async def test_bad_sampling_values_are_named(tmp_path):
     async with app.run_test(size=(100, 30)) as pilot:
         screen = await connected(app, pilot)
         for field, value, expected in [
-            ("count", "0", "Samples/plate: expected a positive whole number, got '0'"),
+            ("count", "0", "Samples/plate: expected a positive integer, got '0'"),
             ("fixed", "-3", "Fixed distance: expected a distance in mm >= 0 (0 = random), got '-3'"),
             ("planes", "4", "planes: expected 'all' or distinct plane numbers from 1 to 3, got '4'"),
         ]:

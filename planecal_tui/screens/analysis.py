@@ -1,44 +1,68 @@
 """The analysis screen: how the joint offsets spread with the number of samples.
 
 Seed 9.3's result analysis on the last optimization's samples:
-`planecal_core.analysis.subset_analysis` calibrates random subsets of each
-size in a worker; the table and the plot show the spread of each joint's
-offset against the size, next to what the covariance predicts.
+`planecal_core.workflows.analyze` (what ``planecal analyze`` runs)
+calibrates random subsets of each size in a worker; the table and the plot
+show the spread of each joint's offset against the size, next to what the
+covariance predicts. Sizes left at ``auto`` are chosen from the pool.
 """
 
 from __future__ import annotations
 
+from typing import Any, ClassVar
+
 import numpy as np
 from rich.text import Text
-from textual import work
-from textual.binding import Binding
+from textual import on, work
+from textual.app import ComposeResult
+from textual.binding import Binding, BindingType
 from textual.containers import Horizontal
-from textual.screen import Screen
+from textual.message import Message
 from textual.widgets import Button, DataTable, Footer, Header, Input, Label, ProgressBar, Static
-from textual.worker import WorkerState
 
-from planecal_core.analysis import subset_analysis
+from planecal_core.analysis.subsets import DEFAULT_REPEATS
+from planecal_core.workflows import Analysis, AnalyzeRequest, CalibrationOutcome, SubsetSpec, analyze, options
+from planecal_core.workflows.options import AUTO
 
 from .. import plotting
+from ..base import SessionScreen
 from ..css import stylesheet
-from ..errors import error_text
-from ..fields import FieldError, read_number
+from ..fields import FieldError, read_field
 from ..widgets import PlotView
+from ..work import Failed, deliver
 
 
-class AnalysisScreen(Screen):
+class AnalysisScreen(SessionScreen):
     """Subset sizes and repeats, Run, then the spread table and plot."""
 
     DEFAULT_CSS = stylesheet(__file__)
-    BINDINGS = [Binding("ctrl+r", "run", "Run analysis")]
+    BINDINGS: ClassVar[list[BindingType]] = [Binding("ctrl+r", "run", "Run analysis")]
 
-    def compose(self):
+    class Progress(Message):
+        """`done` of `total` calibrations of the analysis are made."""
+
+        def __init__(self, done: int, total: int) -> None:
+            super().__init__()
+            self.done = done
+            self.total = total
+
+    class Analysed(Message):
+        """The analysis is done."""
+
+        def __init__(self, analysis: Analysis) -> None:
+            super().__init__()
+            self.analysis = analysis
+
+    class AnalysisFailed(Failed):
+        """The analysis failed."""
+
+    def compose(self) -> ComposeResult:
         yield Header()
         with Horizontal(id="controls"):
             yield Label("Subset sizes", classes="label")
-            yield Input("30,50,100", id="sizes", compact=True)
+            yield Input(AUTO, id="sizes", compact=True, tooltip="sizes such as 30,50,100, or auto: from the pool")
             yield Label("Repeats", classes="label")
-            yield Input("10", id="repeats", compact=True)
+            yield Input(str(DEFAULT_REPEATS), id="repeats", compact=True)
             yield Button("Run", id="run", variant="primary", compact=True)
         yield ProgressBar(total=1, show_eta=False, id="bar")
         yield Static("", id="message")
@@ -47,78 +71,73 @@ class AnalysisScreen(Screen):
                        placeholder="run the analysis (ctrl+r) after an optimization (F4)")
         yield Footer(compact=True)
 
-    def on_screen_resume(self):
-        result = self.app.session.result
-        text = ("No optimization yet: run one on the optimization screen (F4)." if result is None else
-                f"Samples: {result.samples.path}, {result.samples_used} in use. Run the analysis with ctrl+r.")
-        self._say(text)
+    def on_screen_resume(self) -> None:
+        calibration = self.session.calibration
+        if calibration is None:
+            self._say("No optimization yet: run one on the optimization screen (F4).")
+            return
+        result = calibration.result
+        self._say(f"Samples: {result.samples.path}, {result.samples_used} in use. Run the analysis with ctrl+r.")
 
-    def on_button_pressed(self, event):
+    def on_button_pressed(self, event: Button.Pressed) -> None:
         self.action_run()
 
-    def on_input_submitted(self, event):
+    def on_input_submitted(self, event: Input.Submitted) -> None:
         self.action_run()
 
-    def action_run(self):
-        result = self.app.session.result
-        if result is None:
+    def action_run(self) -> None:
+        """Analyse the last optimization's samples in a worker."""
+        calibration = self.session.calibration
+        if calibration is None:
             self._say("No optimization yet: run one on the optimization screen (F4).", error=True)
             return
         try:
-            sizes = _sizes(self.query_one("#sizes", Input).value)
-            repeats = read_number(self.query_one("#repeats", Input), "Repeats", "a whole number >= 2", int,
-                                  lambda v: v >= 2)
+            sizes = read_field(self.query_one("#sizes", Input), "Subset sizes", options.subset_sizes)
+            repeats = read_field(self.query_one("#repeats", Input), "Repeats", options.repeats)
         except FieldError as exc:
             self._say(str(exc), error=True)
             return
+        request = AnalyzeRequest(calibration.request, SubsetSpec(sizes, repeats))
         self.query_one("#run", Button).disabled = True
-        self._say(f"Calibrating {len(sizes) * repeats} subsets ...")
-        self._analyse(result, sizes, repeats)
+        self._say("Calibrating the subsets ...")
+        self._analyse(request, calibration)
 
     @work(thread=True, exclusive=True, group="analysis", exit_on_error=False)
-    def _analyse(self, result, sizes, repeats):
-        bar = self.query_one("#bar", ProgressBar)
+    def _analyse(self, request: AnalyzeRequest, calibration: CalibrationOutcome) -> None:
+        def progress(done: int, total: int) -> None:
+            self.post_message(self.Progress(done, total))
 
-        def progress(done, total):
-            self.app.call_from_thread(bar.update, total=total, progress=done)
+        deliver(self, lambda: analyze(request, calibrated=calibration, progress=progress), self.Analysed,
+                self.AnalysisFailed)
 
-        return subset_analysis(result.profile, result.samples, sizes=sizes, repeats=repeats, result=result,
-                               rng=np.random.default_rng(0), progress=progress)
+    @on(Progress)
+    def _progress(self, message: Progress) -> None:
+        self.query_one("#bar", ProgressBar).update(total=message.total, progress=message.done)
 
-    def on_worker_state_changed(self, event):
-        if event.worker.group != "analysis" or event.state not in (WorkerState.SUCCESS, WorkerState.ERROR):
-            return
+    @on(AnalysisFailed)
+    def _failed(self, message: AnalysisFailed) -> None:
         self.query_one("#run", Button).disabled = False
-        if event.state == WorkerState.ERROR:
-            self._say(error_text(event.worker.error), error=True)
-            return
-        self._show(event.worker.result)
+        self._say(message.text, error=True)
 
-    def _show(self, analysis):
-        self.app.session.analysis = analysis
-        sizes, std, predicted = analysis.joint_spread_by_size()
-        table = self.query_one("#spread", DataTable)
+    @on(Analysed)
+    def _analysed(self, message: Analysed) -> None:
+        self.query_one("#run", Button).disabled = False
+        analysis = message.analysis
+        self.session.analysis = analysis
+        subsets = analysis.subsets
+        sizes, std, predicted = subsets.joint_spread_by_size()
+        table: DataTable[Any] = self.query_one("#spread", DataTable)
         table.clear(columns=True)
-        table.add_columns("size", "fits", *(f"q{j} std mrad" for j in analysis.joints),
-                          *(f"q{j} predicted" for j in analysis.joints))
-        for row, s, p in zip(analysis.rows, std, predicted):
+        table.add_columns("size", "fits", *(f"q{j} std mrad" for j in subsets.joints),
+                          *(f"q{j} predicted" for j in subsets.joints))
+        for row, s, p in zip(subsets.rows, std, predicted):
             table.add_row(str(row.size), f"{row.fits}/{row.repeats}",
                           *(Text(f"{v * 1e3:.4f}", justify="right") for v in np.concatenate([s, p])))
         if len(sizes):
             self.query_one("#plot-spread", PlotView).show(plotting.Lines(
-                sizes, std.T * 1e3, [f"q{j}" for j in analysis.joints], "subset size", log_y=True))
-        warnings = "; ".join(analysis.warnings)
-        self._say(f"{len(analysis.rows)} sizes analysed. {warnings}".strip(), error=not analysis.rows)
+                sizes, std.T * 1e3, [f"q{j}" for j in subsets.joints], "subset size", log_y=True))
+        warnings = "; ".join(subsets.warnings)
+        self._say(f"{len(subsets.rows)} sizes analysed. {warnings}".strip(), error=not subsets.rows)
 
-    def _say(self, message, error=False):
+    def _say(self, message: str, error: bool = False) -> None:
         self.query_one("#message", Static).update(Text(message, style="bold red" if error else ""))
-
-
-def _sizes(text):
-    try:
-        sizes = [int(t) for t in text.replace(" ", "").split(",") if t]
-    except ValueError:
-        sizes = []
-    if not sizes or any(s < 2 for s in sizes):
-        raise FieldError(f"Subset sizes: expected sizes such as 30,50,100, got {text!r}")
-    return sizes

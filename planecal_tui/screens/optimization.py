@@ -1,45 +1,65 @@
 """The optimization screen (seed 7.3.2, figures 53-54).
 
-Open a sample file, set the controls, run `planecal_core.calibrate` in a
-worker thread, review the parameters, the zero references and the four plots
-of figure 54, and save the calibrated profile.
+Open a sample file, set the controls, calibrate it with
+`planecal_core.workflows.calibrate_file` in a worker thread, review the
+parameters, the zero references and the four plots of figure 54, save the
+calibrated profile, and write the report of `planecal_core.workflows.build_report`
+(the one ``planecal report`` writes).
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 from rich.text import Text
-from textual import work
-from textual.binding import Binding
+from textual import on, work
+from textual.app import ComposeResult
+from textual.binding import Binding, BindingType
 from textual.containers import Grid, Horizontal, Vertical
-from textual.screen import Screen
+from textual.message import Message
 from textual.widgets import Button, Footer, Header, Input, Label, Static, TabbedContent, TabPane
-from textual.worker import WorkerState
 
-from planecal_core import PlanecalError, calibrate, load_samples, save_profile
-from planecal_core.analysis import write_report
-from planecal_core.calibration import CalibrationResult, solver_options
-from planecal_core.profile import Profile
-from planecal_core.solver import SolverOptions
+from planecal_core import PlanecalError, Profile, SampleSet, SolverOptions, load_samples, solver_options
+from planecal_core.analysis.validation import DEFAULT_TRAIN_SHARE
+from planecal_core.calibration import CalibrationResult
+from planecal_core.workflows import (
+    CalibrateRequest,
+    CalibrationOutcome,
+    ReportRequest,
+    SolverOverrides,
+    SubsetSpec,
+    build_report,
+    calibrate_file,
+    options,
+    outlier_threshold,
+    save_calibrated_profile,
+    write_report,
+)
 
 from .. import plotting
+from ..base import SessionScreen
 from ..css import stylesheet
-from ..errors import error_text
-from ..fields import FieldError, read_number
+from ..fields import FieldError, read_field
 from ..widgets import ParameterTable, PlotView, ResultSummary, ZeroTable
+from ..work import Failed, deliver
 from .path_dialog import PathDialog
 
 TABS = ("results", "zeros", "plots")
 
 
-class OptimizationScreen(Screen):
-    """Sample file, solver controls, results, plots, save."""
+class OptimizationScreen(SessionScreen):
+    """Sample file, solver controls, results, plots, save, report.
+
+    Attributes
+    ----------
+    outcome : CalibrationOutcome or None
+        The optimization shown.
+    """
 
     DEFAULT_CSS = stylesheet(__file__)
-    BINDINGS = [
+    BINDINGS: ClassVar[list[BindingType]] = [
         Binding("ctrl+o", "open", "Open"),
         Binding("ctrl+r", "run", "Run"),
         Binding("ctrl+s", "save", "Save"),
@@ -47,13 +67,45 @@ class OptimizationScreen(Screen):
         Binding("ctrl+t", "next_tab", "Next tab", show=False),
     ]
 
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.result = None
-        self._generation = None
-        self._offered = None
+    class Loaded(Message):
+        """A sample file was read (to preview it)."""
 
-    def compose(self):
+        def __init__(self, samples: SampleSet) -> None:
+            super().__init__()
+            self.samples = samples
+
+    class Calibrated(Message):
+        """A sample file was calibrated."""
+
+        def __init__(self, outcome: CalibrationOutcome) -> None:
+            super().__init__()
+            self.outcome = outcome
+
+    class OptimizationFailed(Failed):
+        """Reading or calibrating the sample file failed."""
+
+    class ReportWritten(Message):
+        """The report's two files are written."""
+
+        def __init__(self, files: tuple[Path, Path]) -> None:
+            super().__init__()
+            self.files = files
+
+    class ReportFailed(Failed):
+        """The report could not be made or written."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.outcome: CalibrationOutcome | None = None
+        self._generation: int | None = None
+        self._offered: Path | None = None
+
+    @property
+    def result(self) -> CalibrationResult | None:
+        """The fit shown."""
+        return None if self.outcome is None else self.outcome.result
+
+    def compose(self) -> ComposeResult:
         yield Header()
         with Vertical(id="controls"):
             with Horizontal():
@@ -88,11 +140,11 @@ class OptimizationScreen(Screen):
                     yield PlotView("Model error, updated parameters [mm]", id="plot-updated")
         yield Footer(compact=True)
 
-    def on_mount(self):
+    def on_mount(self) -> None:
         self.query_one(ResultSummary).show(None)
 
-    def on_screen_resume(self):
-        session = self.app.session
+    def on_screen_resume(self) -> None:
+        session = self.session
         if self._generation != session.profile_generation:
             self._generation = session.profile_generation
             self._reset_controls()
@@ -103,30 +155,25 @@ class OptimizationScreen(Screen):
 
     def _reset_controls(self) -> None:
         """Fill the controls from the profile's solver options (the solver's without a profile); clear old results."""
-        profile = self.app.session.profile
-        options = solver_options(profile) if profile is not None else SolverOptions()
-        sigma = options.outlier_sigma if options.eliminate_outliers else 0
-        self.query_one("#outlier_sigma", Input).value = f"{sigma:g}"
-        self.query_one("#improvement_limit", Input).value = f"{options.improvement_limit:g}"
-        self.query_one("#max_iterations", Input).value = str(options.max_iterations)
+        profile = self.session.profile
+        settings = solver_options(profile) if profile is not None else SolverOptions()
+        self.query_one("#outlier_sigma", Input).value = f"{outlier_threshold(settings):g}"
+        self.query_one("#improvement_limit", Input).value = f"{settings.improvement_limit:g}"
+        self.query_one("#max_iterations", Input).value = str(settings.max_iterations)
         self._show(None)
 
     # -- reading the controls -------------------------------------------------
 
-    def _settings(self, profile: Profile) -> SolverOptions:
-        """The profile's solver options as the controls set them; `FieldError` names a bad control."""
-        sigma = read_number(self.query_one("#outlier_sigma", Input), "Outlier threshold",
-                            "a number of standard deviations >= 0 (0 = off)", float, lambda v: v >= 0)
-        limit = read_number(self.query_one("#improvement_limit", Input), "Improvement limit", "a number >= 0",
-                            float, lambda v: v >= 0)
-        iterations = read_number(self.query_one("#max_iterations", Input), "Max iterations",
-                                 "a positive whole number", int, lambda v: v > 0)
-        changes = {"eliminate_outliers": sigma > 0, "improvement_limit": limit, "max_iterations": iterations}
-        if sigma > 0:  # 0 is the control's "off": the threshold itself stays the profile's
-            changes["outlier_sigma"] = sigma
-        return replace(solver_options(profile), **changes)
+    def _overrides(self) -> SolverOverrides:
+        """The solver options the controls set; `FieldError` names a bad control."""
+        threshold = read_field(self.query_one("#outlier_sigma", Input), "Outlier threshold",
+                               options.outlier_threshold)
+        limit = read_field(self.query_one("#improvement_limit", Input), "Improvement limit",
+                           options.improvement_limit)
+        iterations = read_field(self.query_one("#max_iterations", Input), "Max iterations", options.max_iterations)
+        return SolverOverrides.with_threshold(threshold, limit, iterations)
 
-    def _samples_path(self):
+    def _samples_path(self) -> Path:
         text = self.query_one("#samples", Input).value.strip()
         if not text:
             raise FieldError("Samples: choose a sample file first (ctrl+o)")
@@ -134,8 +181,9 @@ class OptimizationScreen(Screen):
 
     # -- actions --------------------------------------------------------------
 
-    def action_open(self):
-        session = self.app.session
+    def action_open(self) -> None:
+        """Choose a sample file in the file dialog."""
+        session = self.session
         suggestions = [("just sampled", session.last_samples)] if session.last_samples is not None else []
         current = self.query_one("#samples", Input).value.strip()
         default = Path(current) if current else session.last_samples
@@ -144,13 +192,13 @@ class OptimizationScreen(Screen):
             self._opened,
         )
 
-    def _opened(self, path):
+    def _opened(self, path: Path | None) -> None:
         if path is None:
             return
         self.query_one("#samples", Input).value = str(path)
         self._preview(path)
 
-    def on_input_submitted(self, event):
+    def on_input_submitted(self, event: Input.Submitted) -> None:
         if event.input.id == "samples":
             try:
                 self._preview(self._samples_path())
@@ -159,130 +207,160 @@ class OptimizationScreen(Screen):
         else:
             self.action_run()
 
-    def on_button_pressed(self, event):
-        {"open": self.action_open, "run": self.action_run, "save": self.action_save}[event.button.id]()
+    def on_button_pressed(self, event: Button.Pressed) -> None:
+        {"open": self.action_open, "run": self.action_run, "save": self.action_save}[str(event.button.id)]()
 
-    def _preview(self, path):
+    def _preview(self, path: Path) -> None:
         """Load the file in a worker; the distance histogram shows what it holds."""
-        if self.app.session.profile is None:
+        profile = self.session.profile
+        if profile is None:
             self._say("Choose a profile first (F2).", error=True)
             return
         self._say(f"Loading {path} ...")
-        self._load(path, self.app.session.profile)
+        self._load(path, profile)
 
     @work(thread=True, exclusive=True, group="optimization", exit_on_error=False)
-    def _load(self, path, profile):
-        return load_samples(path, profile)
+    def _load(self, path: Path, profile: Profile) -> None:
+        deliver(self, lambda: load_samples(path, profile), self.Loaded, self.OptimizationFailed)
 
-    def action_run(self):
-        profile = self.app.session.profile
+    def action_run(self) -> None:
+        """Calibrate the sample file with the controls' options."""
+        profile = self.session.profile
         if profile is None:
             self._say("Choose a profile first (F2).", error=True)
             return
         try:
-            path = self._samples_path()
-            options = self._settings(profile)
+            request = CalibrateRequest(profile, self._samples_path(), overrides=self._overrides())
         except FieldError as exc:
             self._say(str(exc), error=True)
             return
-        self._say(f"Optimizing on {path} ...")
+        self._say(f"Optimizing on {request.samples} ...")
         self.query_one("#run", Button).disabled = True
-        self._calibrate(path, profile, options)
+        self._calibrate(request)
 
     @work(thread=True, exclusive=True, group="optimization", exit_on_error=False)
-    def _calibrate(self, path: Path, profile: Profile, options: SolverOptions) -> CalibrationResult:
-        return calibrate(profile, load_samples(path, profile), options=options)
+    def _calibrate(self, request: CalibrateRequest) -> None:
+        deliver(self, lambda: calibrate_file(request), self.Calibrated, self.OptimizationFailed)
 
-    def on_worker_state_changed(self, event):
-        worker = event.worker
-        if worker.group not in ("optimization", "report") or event.state not in (WorkerState.SUCCESS,
-                                                                                   WorkerState.ERROR):
-            return
-        if worker.group == "report":
-            if event.state == WorkerState.SUCCESS:
-                self._say(f"Report written to {worker.result} and {worker.result.with_suffix('.json')}.")
-            else:
-                self._say(error_text(worker.error), error=True)
-            return
+    @on(Loaded)
+    def _loaded(self, message: Loaded) -> None:
+        samples = message.samples
         self.query_one("#run", Button).disabled = False
-        if event.state == WorkerState.ERROR:
-            self._say(error_text(worker.error), error=True)
-            return
-        value = worker.result
-        if worker.name == "_load":
-            bad = f", {value.bad_reads} bad reads" if value.bad_reads else ""
-            self._say(f"{value.path}: {len(value)} samples{bad}. Run with ctrl+r.")
-            self._show(None)
-            self._plot_distances(value)
-        else:
-            self._show(value)
-            if value.success:
-                self._say(f"Optimized on {value.samples.path}. Save the calibrated profile with ctrl+s.")
-            else:
-                self._say(f"{value.samples.path}: {value.reason}", error=True)
+        bad = f", {samples.bad_reads} bad reads" if samples.bad_reads else ""
+        self._say(f"{samples.path}: {len(samples)} samples{bad}. Run with ctrl+r.")
+        self._show(None)
+        self._plot_distances(samples)
 
-    def action_save(self):
-        if self.result is None or not self.result.success:
+    @on(Calibrated)
+    def _calibrated(self, message: Calibrated) -> None:
+        outcome = message.outcome
+        self.query_one("#run", Button).disabled = False
+        self._show(outcome)
+        if outcome.success:
+            self._say(f"Optimized on {outcome.samples.path}. Save the calibrated profile with ctrl+s.")
+        else:
+            self._say(f"{outcome.samples.path}: {outcome.reason}", error=True)
+
+    @on(OptimizationFailed)
+    def _optimization_failed(self, message: OptimizationFailed) -> None:
+        self.query_one("#run", Button).disabled = False
+        self._say(message.text, error=True)
+
+    def action_save(self) -> None:
+        """Save the calibrated profile (asks for the file)."""
+        outcome = self.outcome
+        if outcome is None or not outcome.success:
             self._say("Nothing to save: run a successful optimization first.", error=True)
             return
-        session = self.app.session
-        source = getattr(self.result.profile, "path", None)
+        source = outcome.request.profile.path
         stem = source.stem if source is not None else "profile"
-        default = session.save_dir / f"{stem}-calibrated.toml"
+        default = self.session.save_dir / f"{stem}-calibrated.toml"
         self.app.push_screen(
             PathDialog("Save the calibrated profile as", default=default, browse=None, must_exist=False),
             self._save_to,
         )
 
-    def _save_to(self, path):
-        if path is None:
+    def _save_to(self, path: Path | None) -> None:
+        outcome = self.outcome
+        if path is None or outcome is None:
             return
         try:
-            save_profile(self.result.calibrated_profile, path)
+            save_calibrated_profile(outcome, path)
         except PlanecalError as exc:
             self._say(str(exc), error=True)
             return
+        result = outcome.result
         zeros = ", ".join(f"q{j + 1} {c} ({h})" for j, (c, h) in enumerate(
-            zip(self.result.encoder_zero_counts, self.result.encoder_zero_hex)) if (j + 1) in self.result.joints)
+            zip(result.encoder_zero_counts, result.encoder_zero_hex)) if (j + 1) in result.joints)
         self._say(f"Calibrated profile written to {path}. New zero references: {zeros}")
         self.query_one("#tabs", TabbedContent).active = "zeros"
 
-    def action_report(self):
-        if self.result is None or not self.result.success:
+    def action_report(self) -> None:
+        """Write the calibration report (asks for the file)."""
+        outcome = self.outcome
+        if outcome is None or not outcome.success:
             self._say("Nothing to report: run a successful optimization first.", error=True)
             return
-        default = self.result.samples.path.with_name(f"{self.result.samples.path.stem}-report.md")
+        samples = outcome.request.samples
+        default = samples.with_name(f"{samples.stem}-report.md")
         self.app.push_screen(
             PathDialog("Write the calibration report (Markdown, with a .json twin) as", default=default,
                        must_exist=False),
             self._report_to,
         )
 
-    def _report_to(self, path):
-        if path is None:
+    def report_request(self, outcome: CalibrationOutcome) -> ReportRequest:
+        """The report of `outcome`: ``planecal report``'s with a hold-out validation, the subsets as last analysed.
+
+        The subset analysis is the Analysis screen's, when it ran on this
+        optimization (the default ``planecal report``'s otherwise); the
+        accuracy and the gauge block are in when the file was sampled on the
+        simulated cell in this session, whose truth is known.
+        """
+        session = self.session
+        analysis = session.analysis
+        analysed = analysis is not None and analysis.calibration is outcome
+        subsets = analysis.request.subsets if analysis is not None and analysed else SubsetSpec()
+        seed = analysis.request.seed if analysis is not None and analysed else 0
+        truth = session.truths.get(outcome.request.samples.resolve())
+        return ReportRequest(outcome.request, subsets, DEFAULT_TRAIN_SHARE, truth, seed=seed)
+
+    def _report_to(self, path: Path | None) -> None:
+        outcome = self.outcome
+        if path is None or outcome is None:
             return
         self._say(f"Writing {path} ...")
-        self._write_report(self.result, self.app.session.analysis, path)
+        self._write_report(self.report_request(outcome), outcome, path)
 
     @work(thread=True, exclusive=True, group="report", exit_on_error=False)
-    def _write_report(self, result, analysis, path):
-        sections = {} if analysis is None else {"subsets": analysis}
-        write_report(result, path, json_path=path.with_suffix(".json"), **sections)
-        return path
+    def _write_report(self, request: ReportRequest, outcome: CalibrationOutcome, path: Path) -> None:
+        deliver(self, lambda: write_report(build_report(request, calibrated=outcome), path), self.ReportWritten,
+                self.ReportFailed)
 
-    def action_next_tab(self):
+    @on(ReportWritten)
+    def _report_written(self, message: ReportWritten) -> None:
+        markdown, data = message.files
+        self._say(f"Report written to {markdown} and {data}.")
+
+    @on(ReportFailed)
+    def _report_failed(self, message: ReportFailed) -> None:
+        self._say(message.text, error=True)
+
+    def action_next_tab(self) -> None:
+        """Show the next tab."""
         tabs = self.query_one("#tabs", TabbedContent)
         tabs.active = TABS[(TABS.index(tabs.active) + 1) % len(TABS)]
 
     # -- showing --------------------------------------------------------------
 
-    def _say(self, message, error=False):
+    def _say(self, message: str, error: bool = False) -> None:
         self.query_one("#message", Static).update(Text(message, style="bold red" if error else ""))
 
-    def _show(self, result):
-        self.result = result
-        if result is not None and result.success:
-            self.app.session.result, self.app.session.analysis = result, None
+    def _show(self, outcome: CalibrationOutcome | None) -> None:
+        self.outcome = outcome
+        if outcome is not None and outcome.success:
+            self.session.calibration, self.session.analysis = outcome, None
+        result = None if outcome is None else outcome.result
         self.query_one(ResultSummary).show(result)
         self.query_one(ParameterTable).show(result)
         self.query_one(ZeroTable).show(result)
@@ -301,6 +379,5 @@ class OptimizationScreen(Screen):
             plotting.Histogram(result.initial_residuals[result.used] * 1e3))
         self.query_one("#plot-updated", PlotView).show(plotting.Histogram(result.residuals[result.used] * 1e3))
 
-    def _plot_distances(self, samples):
+    def _plot_distances(self, samples: SampleSet) -> None:
         self.query_one("#plot-distances", PlotView).show(plotting.Histogram(samples.distances * 1e3))
-

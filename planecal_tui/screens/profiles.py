@@ -3,25 +3,31 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 from rich.text import Text
-from textual.binding import Binding
+from textual.app import ComposeResult
+from textual.binding import Binding, BindingType
 from textual.containers import Horizontal, Vertical
-from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 
+from ..base import SessionScreen
 from ..css import stylesheet
 from ..session import ProfileEntry, find_profiles, shown
 
 
-class ProfileScreen(Screen):
+class ProfileScreen(SessionScreen):
     """Lists every profile found, shows the highlighted one, and uses it on Enter."""
 
     DEFAULT_CSS = stylesheet(__file__)
-    BINDINGS = [Binding("ctrl+l", "rescan", "Rescan folders")]
+    BINDINGS: ClassVar[list[BindingType]] = [Binding("ctrl+l", "rescan", "Rescan folders")]
 
-    def compose(self):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.entries: list[ProfileEntry] = []
+
+    def compose(self) -> ComposeResult:
         yield Header()
         with Horizontal():
             with Vertical(id="left"):
@@ -31,19 +37,20 @@ class ProfileScreen(Screen):
             yield Static("", id="details")
         yield Footer(compact=True)
 
-    def on_mount(self):
-        table = self.query_one("#profiles", DataTable)
+    def on_mount(self) -> None:
+        table: DataTable[Any] = self.query_one("#profiles", DataTable)
         table.add_columns("", "file", "robot")
         self.action_rescan()
         table.focus()
 
-    def on_screen_resume(self):
+    def on_screen_resume(self) -> None:
         self._show_cell()
 
-    def action_rescan(self):
-        session = self.app.session
+    def action_rescan(self) -> None:
+        """List the folders' profiles again."""
+        session = self.session
         self.entries = find_profiles(session.profile_dirs)
-        table = self.query_one("#profiles", DataTable)
+        table: DataTable[Any] = self.query_one("#profiles", DataTable)
         table.clear()
         for i, entry in enumerate(self.entries):
             style = "" if entry.profile is not None else "red"
@@ -57,38 +64,40 @@ class ProfileScreen(Screen):
         self._show_cell()
 
     def _marker(self, entry: ProfileEntry) -> str:
-        current = self.app.session.profile
+        current = self.session.profile
         path = None if current is None else current.path
         # One file may be named relative or absolute (./profiles is the packaged folder in a checkout).
         return "*" if path is not None and entry.path.resolve() == Path(path).resolve() else ""
 
-    def _show_cell(self):
+    def _show_cell(self) -> None:
         text = Text("Cell: ", style="bold")
-        text.append(self.app.session.cell.describe())
+        text.append(self.session.cell.describe())
         text.append("\nEnter: use the highlighted profile", style="dim")
         self.query_one("#cell", Static).update(text)
 
-    def on_data_table_row_highlighted(self, event):
+    def on_data_table_row_highlighted(self, event: DataTable.RowHighlighted) -> None:
         if event.row_key.value is None:
             return
         self.query_one("#details", Static).update(_details(self.entries[int(event.row_key.value)]))
 
-    def on_data_table_row_selected(self, event):
+    def on_data_table_row_selected(self, event: DataTable.RowSelected) -> None:
+        if event.row_key.value is None:
+            return
         entry = self.entries[int(event.row_key.value)]
-        if self.app.session.moving:
+        if self.session.moving:
             self.notify("Stop the motion first (F3, then Esc).", title="The robot is moving", severity="error")
             return
         if entry.profile is None:
             self.notify(entry.error, title="Profile not usable", severity="error", markup=False)
             return
-        self.app.use_profile(entry.profile)
-        table = self.query_one("#profiles", DataTable)
+        self.session_app.use_profile(entry.profile)
+        table: DataTable[Any] = self.query_one("#profiles", DataTable)
         for i, other in enumerate(self.entries):
             table.update_cell(str(i), table.ordered_columns[0].key, self._marker(other))
         self.notify(f"{entry.profile.name} from {entry.path}", title="Profile in use", markup=False)
 
 
-def _details(entry):
+def _details(entry: ProfileEntry) -> Text:
     """A few lines about one profile: robot, plates, sensor, calibrated joints."""
     text = Text()
     text.append(f"{shown(entry.path)}\n", style="bold")

@@ -1,9 +1,12 @@
 """The sampling screen (seed 7.3.1, figure 52).
 
 Choose a path (to home, to the calibration position, or N samples), generate
-it, move. The motion loop and the run are the hardware layer's threads; this
-screen only calls `plan_for_cell`, `run_plan` and `stop()`, polls the run's
-snapshot at 10 Hz and drains its events.
+it, move: the steps of `planecal_core.workflows`' sampling sequence
+(``planecal sample``'s), taken one by one by the operator. A sampling path
+generated right after the move to the calibration position allows for the
+distance bias read there, as ``planecal sample`` does. The motion loop and the
+run are the hardware layer's threads; this screen polls the run's snapshot at
+10 Hz and drains its events, and its workers report by typed messages.
 """
 
 from __future__ import annotations
@@ -11,34 +14,60 @@ from __future__ import annotations
 import queue
 import time
 from pathlib import Path
+from typing import Any, ClassVar
 
 from rich.text import Text
-from textual import work
-from textual.binding import Binding
+from textual import on, work
+from textual.app import ComposeResult
+from textual.binding import Binding, BindingType
 from textual.containers import Horizontal, Vertical
-from textual.screen import Screen
-from textual.widgets import (Button, Checkbox, Footer, Header, Input, Label, RadioButton, RadioSet, Static,
-                             TabbedContent, TabPane)
-from textual.worker import WorkerState
+from textual.message import Message
+from textual.widgets import (
+    Button,
+    Checkbox,
+    Footer,
+    Header,
+    Input,
+    Label,
+    RadioButton,
+    RadioSet,
+    Static,
+    TabbedContent,
+    TabPane,
+)
 
-from planecal_core import PlanecalError
-from planecal_core.sampling import parse_planes, run_plan
+from planecal_core import PlanecalError, Profile
+from planecal_core.hal import Cell
+from planecal_core.sampling import Plan, PlanKind, RunEventKind, SamplingRun, measure_distance_bias, run_plan
+from planecal_core.workflows import CheckedPoses, PoseRequest, check_poses, options, simulated_truth
+from planecal_core.workflows.sampling import Seed
 
+from ..base import SessionScreen
 from ..css import stylesheet
-from ..errors import error_text
-from ..fields import FieldError, read_number
+from ..fields import FieldError, read_field
+from ..session import CellChoice, Session
 from ..widgets import CellSettings, CellState, JointReadout, RunProgress, SafetyBanner, SampleTable
+from ..work import Failed, deliver
 
-KINDS = (("home", "To home"), ("calibration", "To calibration position"), ("samples", "Sampling"))
+KINDS = ((PlanKind.HOME, "To home"), (PlanKind.CALIBRATION, "To calibration position"),
+         (PlanKind.SAMPLES, "Sampling"))
 POLL_PERIOD = 0.1
 TABS = ("live", "samples", "settings")
 
 
-class SamplingScreen(Screen):
-    """Path choice, Generate, Move, Stop; live state, progress and samples."""
+class SamplingScreen(SessionScreen):
+    """Path choice, Generate, Move, Stop; live state, progress and samples.
+
+    Attributes
+    ----------
+    plan : Plan or None
+        The path Move runs.
+    last_run : SamplingRun or None
+        The run this screen shows, kept when it ends.
+    """
 
     DEFAULT_CSS = stylesheet(__file__)
-    BINDINGS = [
+    BINDINGS: ClassVar[list[BindingType]] = [
         Binding("ctrl+g", "generate", "Generate"),
         Binding("ctrl+r", "move", "Move"),
         # Stop wins over every widget: Escape always, space while something moves.
@@ -47,15 +76,49 @@ class SamplingScreen(Screen):
         Binding("ctrl+t", "next_tab", "Next tab", show=False),
     ]
 
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.plan = None
-        self.plan_count = 0
-        self.out = None
-        self.last_run = None  # the run this screen shows, kept when it ends
-        self._generation = None
+    class Connected(Message):
+        """The cell is open."""
 
-    def compose(self):
+        def __init__(self, link: Cell) -> None:
+            super().__init__()
+            self.link = link
+
+    class ConnectFailed(Failed):
+        """The cell could not be opened."""
+
+    class Planned(Message):
+        """A path is ready; `bias_mm` is the distance bias it allows for, when one was read."""
+
+        def __init__(self, plan: Plan, bias_mm: float | None) -> None:
+            super().__init__()
+            self.plan = plan
+            self.bias_mm = bias_mm
+
+    class PlanFailed(Failed):
+        """No path could be made."""
+
+    class LaserRead(Message):
+        """The laser read test's reading, mm (None: out of range)."""
+
+        def __init__(self, reading: float | None) -> None:
+            super().__init__()
+            self.reading = reading
+
+    class LaserFailed(Failed):
+        """The laser read test failed."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.plan: Plan | None = None
+        self.plan_count = 0
+        self.out: str | None = None
+        self.last_run: SamplingRun | None = None
+        self._generation: int | None = None
+        # The robot stands where a move to the calibration position ended: a
+        # sampling path planned now allows for the distance bias read here.
+        self._at_calibration = False
+
+    def compose(self) -> ComposeResult:
         yield Header()
         yield SafetyBanner()
         with Horizontal(id="body"):
@@ -93,19 +156,20 @@ class SamplingScreen(Screen):
         yield Static("", id="message")
         yield Footer(compact=True)
 
-    def on_mount(self):
+    def on_mount(self) -> None:
         self.query_one(CellState).show("not connected")
         self.query_one("#count", Input).focus()
         self.set_interval(POLL_PERIOD, self._poll)
 
-    def on_screen_resume(self):
-        session = self.app.session
+    def on_screen_resume(self) -> None:
+        session = self.session
         if self._generation != session.profile_generation:
             self._generation = session.profile_generation
             self._profile_changed()
 
-    def _profile_changed(self):
-        profile = self.app.session.profile
+    def _profile_changed(self) -> None:
+        session = self.session
+        profile = session.profile
         planes = self.query_one("#planes", Input)
         planes.value = "all"
         planes.disabled = profile is None or len(profile.planes) < 2
@@ -113,62 +177,92 @@ class SamplingScreen(Screen):
         if profile is None:
             self._say("Choose a profile first (F2).", error=True)
             return
-        self.query_one(CellSettings).fill(self.app.session.cell, profile.connection)
-        self._connect(self.app.session.cell)
+        self.query_one(CellSettings).fill(session.cell, profile.connection)
+        self._connect(session.cell)
 
     # -- connection -----------------------------------------------------------
 
-    def _connect(self, choice):
-        session = self.app.session
+    def _connect(self, choice: CellChoice) -> None:
+        session = self.session
         if session.moving:
             self._say("Stop the motion before connecting again.", error=True)
             return
+        profile = session.profile
+        if profile is None:
+            self._say("Choose a profile first (F2).", error=True)
+            return
         session.disconnect()
         session.cell = choice
-        self.app.update_subtitle()
+        self._at_calibration = False
+        self.session_app.update_subtitle()
         self.query_one(CellState).show("connecting")
         self._say(f"Connecting to the {choice.describe()} ...")
-        self._open(choice, session.profile)
+        self._open(choice, profile)
 
     @work(thread=True, exclusive=True, group="connect", exit_on_error=False)
-    def _open(self, choice, profile):
-        return choice.open(profile)
+    def _open(self, choice: CellChoice, profile: Profile) -> None:
+        # A connect that a newer one replaced closes what it opened.
+        deliver(self, lambda: choice.open(profile), self.Connected, self.ConnectFailed, discard=Cell.close)
 
-    def on_cell_settings_connect(self, message):
+    @on(Connected)
+    def _connected(self, message: Connected) -> None:
+        session = self.session
+        if session.link is not None:  # an earlier connect finished last
+            session.link.close()
+        session.link = message.link
+        self._say(f"Connected to the {session.cell.describe()}.")
+
+    @on(ConnectFailed)
+    def _connect_failed(self, message: ConnectFailed) -> None:
+        self.query_one(CellState).show("not connected", fault=message.text)
+        self._say(f"Cannot connect: {message.text}", error=True)
+
+    def on_cell_settings_connect(self, message: CellSettings.Connect) -> None:
         self._connect(message.choice)
 
-    def on_cell_settings_laser_test(self, message):
-        link = self.app.session.link
+    def on_cell_settings_laser_test(self, message: CellSettings.LaserTest) -> None:
+        link = self.session.link
         if link is None:
             self.query_one(CellSettings).say("Not connected.")
             return
         self._laser_test(link)
 
     @work(thread=True, exclusive=True, group="laser-test", exit_on_error=False)
-    def _laser_test(self, link):
-        return link.read_laser()
+    def _laser_test(self, link: Cell) -> None:
+        deliver(self, link.read_laser, self.LaserRead, self.LaserFailed)
+
+    @on(LaserRead)
+    def _laser_read(self, message: LaserRead) -> None:
+        value = message.reading
+        self._laser_says("out of range" if value is None else f"{value:.4f} mm")
+
+    @on(LaserFailed)
+    def _laser_failed(self, message: LaserFailed) -> None:
+        self._laser_says(message.text)
+
+    def _laser_says(self, reading: str) -> None:
+        self.query_one(CellSettings).say(f"Laser read test: {reading}")
 
     # -- plan -----------------------------------------------------------------
 
-    def _kind(self):
-        return KINDS[self.query_one("#kind", RadioSet).pressed_index][0]
+    def _kind(self) -> PlanKind:
+        index = self.query_one("#kind", RadioSet).pressed_index
+        return KINDS[index][0]
 
-    def _plan_options(self):
-        """The planner's arguments from the controls; `FieldError` names a bad one."""
-        profile = self.app.session.profile
-        count = read_number(self.query_one("#count", Input), "Samples/plate", "a positive whole number", int,
-                            lambda v: v > 0)
-        fixed = read_number(self.query_one("#fixed", Input), "Fixed distance", "a distance in mm >= 0 (0 = random)",
-                            float, lambda v: v >= 0)
+    def _poses(self, profile: Profile, seed: Seed) -> CheckedPoses:
+        """The poses the controls ask for; `FieldError` names a bad control."""
+        count = read_field(self.query_one("#count", Input), "Samples/plate", options.samples_per_plane)
+        fixed = read_field(self.query_one("#fixed", Input), "Fixed distance", options.fixed_distance_mm)
+        request = PoseRequest(count, fixed_distance_mm=fixed, random_orientation=self.query_one("#random",
+                              Checkbox).value, planes=self.query_one("#planes", Input).value.strip(), seed=seed)
         try:
-            planes = parse_planes(self.query_one("#planes", Input).value.strip(), len(profile.planes))
+            return check_poses(profile, request)
         except PlanecalError as exc:
             raise FieldError(str(exc)) from None
-        return {"count": count, "fixed_distance_mm": fixed, "random_orientation": self.query_one("#random").value,
-                "planes": planes}
 
-    def action_generate(self):
-        session = self.app.session
+    def action_generate(self) -> None:
+        """Plan the chosen path from where the robot is, in a worker."""
+        session = self.session
         if session.moving:
             self._say("A move is under way; stop it first (Esc).", error=True)
             return
@@ -176,45 +270,65 @@ class SamplingScreen(Screen):
             self._say("Not connected to the cell (see the Settings tab).", error=True)
             return
         kind = self._kind()
+        # A seeded cell plans reproducibly; the real one at random unless asked.
+        base = session.cell.plan_seed
+        seed = None if base is None else (base, self.plan_count + 1)
         try:
-            options = self._plan_options() if kind == "samples" else {}
+            poses = self._poses(session.link.profile, seed) if kind is PlanKind.SAMPLES else None
         except FieldError as exc:
             self._say(str(exc), error=True)
             return
         self.plan_count += 1
-        # A seeded cell plans reproducibly; the real one at random unless asked.
-        seed = None if session.cell.plan_seed is None else [session.cell.plan_seed, self.plan_count]
         self._forget_plan("Generating the path ...")
-        self._make_plan(kind, options, seed)
+        self._make_plan(session, kind, seed, poses, self._at_calibration)
 
     @work(thread=True, exclusive=True, group="plan", exit_on_error=False)
-    def _make_plan(self, kind, options, seed):
-        return self.app.session.plan(kind, seed=seed, **options)
+    def _make_plan(self, session: Session, kind: PlanKind, seed: Seed, poses: CheckedPoses | None,
+                   read_bias: bool) -> None:
+        def plan() -> tuple[Plan, float | None]:
+            if poses is None:
+                return session.plan_move(kind, seed), None
+            link = session.link
+            bias = measure_distance_bias(link) if read_bias and link is not None else None
+            return session.plan_samples(poses, bias or 0.0), bias
 
-    def _forget_plan(self, text):
-        self.plan = None
-        self.query_one("#move", Button).disabled = True
-        self.query_one("#plan-info", Static).update(text)
+        deliver(self, plan, lambda made: self.Planned(*made), self.PlanFailed)
 
-    def _show_plan(self, plan):
+    @on(Planned)
+    def _planned(self, message: Planned) -> None:
+        plan = message.plan
         self.plan = plan
         minutes, seconds = divmod(int(round(plan.duration_s)), 60)
-        what = {"home": "to home", "calibration": "to the calibration position"}.get(
+        what = {PlanKind.HOME: "to home", PlanKind.CALIBRATION: "to the calibration position"}.get(
             plan.kind, f"{len(plan)} samples")
         text = Text(f"Path {what}: {plan.via_points} via points, about {minutes} min {seconds:02d} s")
         if plan.reads_laser:
             text.append(f"\n{plan.rejected} poses rejected by the collision check, {plan.unreachable} unreachable")
+        if message.bias_mm is not None:
+            text.append(f"\nreadings {message.bias_mm:+.1f} mm off nominal")
         self.query_one("#plan-info", Static).update(text)
         self.query_one("#move", Button).disabled = False
         self._say("Path ready. Hold the enabling switch on the teach pendant and Move (ctrl+r).")
 
+    @on(PlanFailed)
+    def _plan_failed(self, message: PlanFailed) -> None:
+        self._forget_plan("No path.")
+        self._say(message.text, error=True)
+
+    def _forget_plan(self, text: str) -> None:
+        self.plan = None
+        self.query_one("#move", Button).disabled = True
+        self.query_one("#plan-info", Static).update(text)
+
     # -- move and stop --------------------------------------------------------
 
-    def action_move(self):
-        session = self.app.session
+    def action_move(self) -> None:
+        """Run the path generated last."""
+        session = self.session
+        link, profile = session.link, session.profile
         if session.moving:
             return
-        if self.plan is None:
+        if self.plan is None or link is None or profile is None:
             self._say("Generate a path first (ctrl+g).", error=True)
             return
         out = None
@@ -223,12 +337,13 @@ class SamplingScreen(Screen):
             if not field.value.strip():
                 field.value = str(_new_sample_file(session.sample_dir))
             out = field.value.strip()
-        comments = [f"profile {session.profile.path or session.profile.name}", session.cell.describe()]
+        comments = [f"profile {profile.path or profile.name}", session.cell.describe()]
         try:
-            session.run = run_plan(session.link, self.plan, out=out, comments=comments)
+            session.run = run_plan(link, self.plan, out=out, comments=comments)
         except PlanecalError as exc:
             self._say(str(exc), error=True)
             return
+        self._at_calibration = False
         self.out = out
         self.last_run = session.run
         if out is not None:
@@ -236,26 +351,29 @@ class SamplingScreen(Screen):
         self._set_running(True)
         self._say("Moving: the robot moves while the enabling switch is held. Stop: Esc or space.")
 
-    def action_stop(self):
-        session = self.app.session
+    def action_stop(self) -> None:
+        """Stop the motion at once."""
+        session = self.session
         was_moving = session.moving
         session.stop()
         if was_moving:
             self._say("Stop: motion frozen.", error=True)
 
-    def action_stop_if_moving(self):
+    def action_stop_if_moving(self) -> None:
+        """Stop, when something moves (space types a space otherwise)."""
         self.action_stop()
 
-    def check_action(self, action, parameters):
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         if action == "stop_if_moving":
-            return self.app.session.moving
+            return self.session.moving
         return True
 
-    def action_next_tab(self):
+    def action_next_tab(self) -> None:
+        """Show the next tab."""
         tabs = self.query_one("#tabs", TabbedContent)
         tabs.active = TABS[(TABS.index(tabs.active) + 1) % len(TABS)]
 
-    def _set_running(self, running):
+    def _set_running(self, running: bool) -> None:
         for widget_id in ("kind", "count", "fixed", "random", "planes", "out", "generate", "cell-settings"):
             self.query_one(f"#{widget_id}").disabled = running
         if running:
@@ -263,38 +381,38 @@ class SamplingScreen(Screen):
 
     # -- polling ----------------------------------------------------------------
 
-    def _poll(self):
+    def _poll(self) -> None:
         """10 Hz: show the run's snapshot (or the idle cell's) and drain its events."""
-        session = self.app.session
-        run = session.run
+        session = self.session
+        run, link = session.run, session.link
         if run is not None:
             snap = run.snapshot()
-            self.query_one(JointReadout).show(snap.current, session.link.motion.delta, snap.joints)
+            self.query_one(JointReadout).show(snap.current, run.cell.motion.delta, snap.joints)
             self.query_one(CellState).show(snap.connection, snap.laser_mm, snap.fault, not snap.finished)
             self.query_one(RunProgress).show(snap.done, snap.total, snap.eta_s, snap.samples, snap.bad_reads,
                                              run.plan.reads_laser)
             self._drain(run)
-        elif session.link is not None:
-            st = session.link.status()
+        elif link is not None:
+            st = link.status()
             self.query_one(JointReadout).show(st.current, st.delta, st.joints)
             self.query_one(CellState).show(st.connection, st.laser_mm, st.fault, st.moving)
 
-    def _drain(self, run):
+    def _drain(self, run: SamplingRun) -> None:
         while True:
             try:
                 event = run.events.get_nowait()
             except queue.Empty:
                 return
-            if event.kind == "sample":
+            if event.kind is RunEventKind.SAMPLE and event.row is not None:
                 self.query_one(SampleTable).add_sample(event.row)
-            elif event.kind == "fault":
+            elif event.kind is RunEventKind.FAULT:
                 self._say(f"Fault: {event.message}. Motion stopped; the samples so far are in the file.", error=True)
-            elif event.kind == "done":
+            elif event.kind is RunEventKind.DONE:
                 self._finished(run)
                 return
 
-    def _finished(self, run):
-        session = self.app.session
+    def _finished(self, run: SamplingRun) -> None:
+        session = self.session
         session.run = None
         self._set_running(False)
         snap = run.snapshot()
@@ -303,7 +421,11 @@ class SamplingScreen(Screen):
             # The next run writes a new file (this one is offered to the optimization).
             self.query_one("#out", Input).value = ""
             if snap.samples + snap.bad_reads:
-                session.last_samples = Path(self.out)
+                out = Path(self.out)
+                session.last_samples = out
+                truth = simulated_truth(run.cell)
+                if truth is not None:
+                    session.truths[out.resolve()] = truth
         if snap.fault:
             return
         if snap.stopped:
@@ -312,42 +434,14 @@ class SamplingScreen(Screen):
             self._say(f"Done: {snap.samples} samples, {snap.bad_reads} bad reads, in {self.out}. "
                       "Optimize them with F4.")
         else:
+            self._at_calibration = run.plan.kind is PlanKind.CALIBRATION
             self._say("Done: position reached.")
 
-    # -- workers --------------------------------------------------------------
-
-    def on_worker_state_changed(self, event):
-        worker = event.worker
-        if event.state not in (WorkerState.SUCCESS, WorkerState.ERROR):
-            return
-        error = worker.error if event.state == WorkerState.ERROR else None
-        text = None if error is None else error_text(error)
-        if worker.group == "connect":
-            if error is not None:
-                self.query_one(CellState).show("not connected", fault=text)
-                self._say(f"Cannot connect: {text}", error=True)
-            else:
-                session = self.app.session
-                if session.link is not None:  # an earlier connect finished last
-                    session.link.close()
-                session.link = worker.result
-                self._say(f"Connected to the {self.app.session.cell.describe()}.")
-        elif worker.group == "plan":
-            if error is not None:
-                self._forget_plan("No path.")
-                self._say(text, error=True)
-            else:
-                self._show_plan(worker.result)
-        elif worker.group == "laser-test":
-            value = worker.result
-            reading = text or ("out of range" if value is None else f"{value:.4f} mm")
-            self.query_one(CellSettings).say(f"Laser read test: {reading}")
-
-    def _say(self, message, error=False):
+    def _say(self, message: str, error: bool = False) -> None:
         self.query_one("#message", Static).update(Text(message, style="bold red" if error else ""))
 
 
-def _new_sample_file(folder):
+def _new_sample_file(folder: Path) -> Path:
     """``samples-DATE-TIME.txt`` in `folder`, numbered if that name is taken."""
     stem = time.strftime("samples-%Y%m%d-%H%M%S")
     path, n = folder / f"{stem}.txt", 1

@@ -11,9 +11,11 @@ from textual.widgets import Button, Checkbox, Input, Label, Static
 from planecal_core import PlanecalError
 from planecal_core.hal import CellSpec, ConnectionSettings, SerialSpec, UdpSpec
 from planecal_core.sim.backend import SimSpec
+from planecal_core.workflows import options
 
+from ..base import session_app
 from ..css import stylesheet
-from ..fields import FieldError, read_number
+from ..fields import FieldError, read_field
 from ..session import CellChoice
 
 FIELDS = (
@@ -81,23 +83,23 @@ class CellSettings(Vertical):
         ------
         FieldError
         """
-        field = self.query_one
-        if field("#simulated", Checkbox).value:
+        def field(key: str) -> Input:
+            return self.query_one(f"#{key}", Input)
+
+        if self.query_one("#simulated", Checkbox).value:
             seed = None
-            if field("#seed", Input).value.strip():
-                seed = read_number(field("#seed", Input), "Seed", "a whole number >= 0", int, lambda v: v >= 0)
+            if field("seed").value.strip():
+                seed = read_field(field("seed"), "Seed", options.seed)
             return CellChoice(CellSpec(SimSpec(seed)), period=period)
-        host = field("#rt_host", Input).value.strip()
-        laser = field("#laser_port", Input).value.strip()
+        host = field("rt_host").value.strip()
+        laser = field("laser_port").value.strip()
         if not host:
             raise FieldError("RT host: expected the RT system's address, got nothing")
         if not laser:
             raise FieldError("Laser port: expected a serial device such as /dev/ttyUSB0, got nothing")
-        rt_port = read_number(field("#rt_port", Input), "RT port", "a port from 1 to 65535", int,
-                              lambda v: 0 < v < 65536)
-        local_port = read_number(field("#local_port", Input), "Local port", "a port from 0 (any free one) to 65535",
-                                 int, lambda v: 0 <= v < 65536)
-        baud = read_number(field("#laser_baud", Input), "Baud", "a positive whole number", int, lambda v: v > 0)
+        rt_port = read_field(field("rt_port"), "RT port", options.rt_port)
+        local_port = read_field(field("local_port"), "Local port", options.local_port)
+        baud = read_field(field("laser_baud"), "Baud", options.baud)
         try:
             # A pyserial URL (socket://, rfc2217://) carries its own options.
             return CellChoice(CellSpec(UdpSpec(host, rt_port, local_port), SerialSpec.parse(laser, baud)))
@@ -105,6 +107,7 @@ class CellSettings(Vertical):
             raise FieldError(str(exc)) from None
 
     def say(self, text: str) -> None:
+        """Show `text` under the buttons (the laser read test's reading, a field's error)."""
         self.query_one("#settings-result", Static).update(Text(text))
 
     def _enable(self) -> None:
@@ -122,6 +125,6 @@ class CellSettings(Vertical):
             self.post_message(self.LaserTest())
             return
         try:
-            self.post_message(self.Connect(self.choice(self.app.session.cell.period)))
+            self.post_message(self.Connect(self.choice(session_app(self).session.cell.period)))
         except FieldError as exc:
             self.say(str(exc))

@@ -15,8 +15,10 @@ class CellState(Static):
     """What the cell is doing, as the operator needs it at a glance."""
 
     DEFAULT_CSS = stylesheet(__file__)
+    _shown: tuple[str, float | None, str | None, bool] | None = None
 
-    def show(self, connection, laser_mm=None, fault=None, moving=False):
+    def show(self, connection: str, laser_mm: float | None = None, fault: str | None = None,
+             moving: bool = False) -> None:
         """Update the state.
 
         Parameters
@@ -29,7 +31,7 @@ class CellState(Static):
         moving : bool
         """
         key = (connection, laser_mm, fault, moving)
-        if key == getattr(self, "_shown", None):
+        if key == self._shown:
             return
         text = Text("Cell ", style="bold")
         text.append(connection, style=STYLES.get(connection, ""))
@@ -40,5 +42,5 @@ class CellState(Static):
         if fault:
             text.append(f"\n{fault}", style="red")
         # Only a fault appearing or going changes the height.
-        self.update(text, layout=bool(fault) != bool(getattr(self, "_shown", (None,) * 4)[2]))
+        self.update(text, layout=bool(fault) != bool(self._shown is not None and self._shown[2]))
         self._shown = key

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 from rich.table import Table
 from textual.widgets import Static
 
@@ -13,12 +14,13 @@ class JointReadout(Static):
     """Counts, the delta sent, and the joint angle in degrees, per joint."""
 
     DEFAULT_CSS = stylesheet(__file__)
+    _shown: tuple[tuple[str, ...], ...] | None = None
 
-    def on_mount(self):
-        self._shown = None
+    def on_mount(self) -> None:
         self.show(None, None, None)
 
-    def show(self, current, delta, joints):
+    def show(self, current: NDArray[np.int64] | None, delta: NDArray[np.int64] | None,
+             joints: NDArray[np.float64] | None) -> None:
         """Update the readout.
 
         Parameters

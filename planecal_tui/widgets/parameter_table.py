@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from rich.text import Text
 
+from planecal_core.calibration import CalibrationResult
 from planecal_core.report_text import parameter_rows
 
 from ..css import stylesheet
@@ -16,7 +17,7 @@ class ParameterTable(RowTable):
     DEFAULT_CSS = stylesheet(__file__)
     COLUMNS = ("parameter", "unit", "initial", "updated", "correction", "std")
 
-    def show(self, result):
+    def show(self, result: CalibrationResult | None) -> None:
         """Fill the table from a `CalibrationResult` (None empties it)."""
         self.clear()
         if result is None:

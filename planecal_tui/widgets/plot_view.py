@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from rich.text import Text
 from textual.widget import Widget
 
@@ -21,20 +23,21 @@ class PlotView(Widget):
 
     DEFAULT_CSS = stylesheet(__file__)
 
-    def __init__(self, title, placeholder="no data yet", **kwargs):
+    def __init__(self, title: str, placeholder: str = "no data yet", **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.plot_title = title
         self.placeholder = placeholder
-        self.figure = None
-        self._drawn = None  # (figure, width, height, text): plotext is slow enough to cache
+        self.figure: plotting.Figure | None = None
+        # plotext is slow enough to cache: (figure, width, height, text).
+        self._drawn: tuple[plotting.Figure, int, int, str | None] | None = None
 
-    def show(self, figure):
-        """Draw `figure` (a `plotting.Histogram` or `plotting.Curve`; None clears)."""
+    def show(self, figure: plotting.Figure | None) -> None:
+        """Draw `figure` (a `plotting.Histogram`, `Curve` or `Lines`; None clears)."""
         self.figure = figure
         self._drawn = None
         self.refresh()
 
-    def render(self):
+    def render(self) -> Text:
         width, height = self.content_size
         if self.figure is None:
             return Text(f"{self.plot_title}\n{self.placeholder}", style="dim")

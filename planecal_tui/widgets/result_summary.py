@@ -5,6 +5,8 @@ from __future__ import annotations
 from rich.text import Text
 from textual.widgets import Static
 
+from planecal_core.calibration import CalibrationResult
+
 from ..css import stylesheet
 
 
@@ -13,7 +15,7 @@ class ResultSummary(Static):
 
     DEFAULT_CSS = stylesheet(__file__)
 
-    def show(self, result):
+    def show(self, result: CalibrationResult | None) -> None:
         """Summarize a `CalibrationResult` (None: an empty summary)."""
         if result is None:
             self.update(Text("Open a sample file (ctrl+o), then run the optimization (ctrl+r).", style="dim"))

@@ -2,18 +2,20 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from textual.widgets import DataTable
 
 from ..css import stylesheet
 
 
-class RowTable(DataTable):
+class RowTable(DataTable[Any]):
     """A `DataTable` with a row cursor, zebra stripes and the class's `COLUMNS`."""
 
     DEFAULT_CSS = stylesheet(__file__)
-    COLUMNS = ()
+    COLUMNS: tuple[str, ...] = ()
 
-    def on_mount(self):
+    def on_mount(self) -> None:
         self.cursor_type = "row"
         self.zebra_stripes = True
         self.add_columns(*self.COLUMNS)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from textual.widgets import Static
 
 from ..css import stylesheet
@@ -15,5 +17,5 @@ class SafetyBanner(Static):
 
     DEFAULT_CSS = stylesheet(__file__)
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__(TEXT, **kwargs)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from rich.text import Text
 
+from planecal_core.sampling import SampleRow
+
 from ..css import stylesheet
 from .row_table import RowTable
 
@@ -14,7 +16,7 @@ class SampleTable(RowTable):
     DEFAULT_CSS = stylesheet(__file__)
     COLUMNS = ("#", "q1", "q2", "q3", "q4", "q5", "q6", "Dm mm", "plane")
 
-    def add_sample(self, row):
+    def add_sample(self, row: SampleRow) -> None:
         """Append a `planecal_core.sampling.SampleRow` and keep it in view."""
         distance = Text("bad read", style="bold red") if row.distance_mm is None else Text(
             f"{row.distance_mm:.5f}", justify="right")

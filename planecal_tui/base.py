@@ -1,0 +1,62 @@
+"""The app and the screens of one shared `Session`, typed: what every screen reaches through ``self.app``."""
+
+from __future__ import annotations
+
+from textual.app import App
+from textual.message_pump import MessagePump
+from textual.screen import Screen
+
+from planecal_core import Profile
+
+from .session import Session
+
+
+class SessionApp(App[None]):
+    """An app whose screens share one `Session`.
+
+    Parameters
+    ----------
+    session : Session
+    """
+
+    def __init__(self, session: Session) -> None:
+        super().__init__()
+        self.session = session
+
+    def use_profile(self, profile: Profile) -> None:
+        """Make `profile` the one every screen works with."""
+        self.session.use_profile(profile)
+        self.update_subtitle()
+
+    def update_subtitle(self) -> None:
+        """The header's second line: the profile in use and the cell."""
+        profile = self.session.profile
+        name = profile.name if profile is not None else "no profile"
+        self.sub_title = f"{name} · {self.session.cell.describe()}"
+
+
+def session_app(node: MessagePump) -> SessionApp:
+    """The `SessionApp` that `node` runs in.
+
+    Raises
+    ------
+    TypeError
+        `node` runs in another app.
+    """
+    app = node.app
+    if not isinstance(app, SessionApp):
+        raise TypeError(f"{type(node).__name__} runs in {type(app).__name__}, not a SessionApp")
+    return app
+
+
+class SessionScreen(Screen[None]):
+    """A screen of a `SessionApp`."""
+
+    @property
+    def session_app(self) -> SessionApp:
+        return session_app(self)
+
+    @property
+    def session(self) -> Session:
+        """The state the screens share."""
+        return session_app(self).session
