@@ -47,7 +47,7 @@ from .calibrate import (
     outlier_threshold,
     save_calibrated_profile,
 )
-from .report import DEFAULT_GAUGE_LENGTH_MM, Report, ReportRequest, build_report, write_report
+from .report import DEFAULT_GAUGE_LENGTH_MM, Report, ReportRequest, build_report, holdout_for, write_report
 from .sampling import (
     MOTION,
     SAFETY,
@@ -113,6 +113,7 @@ __all__ = [
     "check_sampling",
     "choose_subset_sizes",
     "fit_samples",
+    "holdout_for",
     "open_profile",
     "outlier_threshold",
     "plan_move",

@@ -22,6 +22,7 @@ from ..analysis.report import report_data
 from ..analysis.report import write_report as write_report_files
 from ..analysis.subsets import SubsetAnalysis
 from ..analysis.validation import (
+    DEFAULT_TRAIN_SHARE,
     GaugeMeasurement,
     HoldoutResult,
     holdout_validation,
@@ -105,6 +106,17 @@ class Report:
     def data(self) -> dict[str, Any]:
         """The report as one JSON-ready dict (what the JSON file holds)."""
         return report_data(self.calibration.result, **self.sections())
+
+
+def holdout_for(outcome: CalibrationOutcome, share: float = DEFAULT_TRAIN_SHARE) -> float | None:
+    """A hold-out share for a report that no one chose one for: `share`, or None for too few samples.
+
+    The fit on the training share must determine the parameters well: it
+    needs twice as many samples as parameters (as the smallest subset of
+    `choose_subset_sizes`).
+    """
+    free = int(outcome.result.free.sum())
+    return share if round(share * len(outcome.samples)) >= 2 * free else None
 
 
 def _truth(request: ReportRequest) -> CellTruth | None:
@@ -203,4 +215,4 @@ def write_report(report: Report, path: str | Path, json_path: str | Path | None 
     return path, json_path
 
 
-__all__ = ["DEFAULT_GAUGE_LENGTH_MM", "Report", "ReportRequest", "build_report", "write_report"]
+__all__ = ["DEFAULT_GAUGE_LENGTH_MM", "Report", "ReportRequest", "build_report", "holdout_for", "write_report"]

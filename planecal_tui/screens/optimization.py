@@ -22,7 +22,6 @@ from textual.message import Message
 from textual.widgets import Button, Footer, Header, Input, Label, Static, TabbedContent, TabPane
 
 from planecal_core import PlanecalError, Profile, SampleSet, SolverOptions, load_samples, solver_options
-from planecal_core.analysis.validation import DEFAULT_TRAIN_SHARE
 from planecal_core.calibration import CalibrationResult
 from planecal_core.workflows import (
     CalibrateRequest,
@@ -32,6 +31,7 @@ from planecal_core.workflows import (
     SubsetSpec,
     build_report,
     calibrate_file,
+    holdout_for,
     options,
     outlier_threshold,
     save_calibrated_profile,
@@ -312,10 +312,12 @@ class OptimizationScreen(SessionScreen):
     def report_request(self, outcome: CalibrationOutcome) -> ReportRequest:
         """The report of `outcome`: ``planecal report``'s with a hold-out validation, the subsets as last analysed.
 
-        The subset analysis is the Analysis screen's, when it ran on this
-        optimization (the default ``planecal report``'s otherwise); the
-        accuracy and the gauge block are in when the file was sampled on the
-        simulated cell in this session, whose truth is known.
+        The hold-out fits on 30% of the samples when they determine the
+        parameters (`holdout_for`). The subset analysis is the Analysis
+        screen's, when it ran on this optimization (the default ``planecal
+        report``'s otherwise). The accuracy and the gauge block are in when
+        the file was sampled on the simulated cell in this session, whose
+        truth is known.
         """
         session = self.session
         analysis = session.analysis
@@ -323,7 +325,7 @@ class OptimizationScreen(SessionScreen):
         subsets = analysis.request.subsets if analysis is not None and analysed else SubsetSpec()
         seed = analysis.request.seed if analysis is not None and analysed else 0
         truth = session.truths.get(outcome.request.samples.resolve())
-        return ReportRequest(outcome.request, subsets, DEFAULT_TRAIN_SHARE, truth, seed=seed)
+        return ReportRequest(outcome.request, subsets, holdout_for(outcome), truth, seed=seed)
 
     def _report_to(self, path: Path | None) -> None:
         outcome = self.outcome
