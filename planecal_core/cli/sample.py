@@ -9,10 +9,9 @@ soon as it is taken. The sequence is `planecal_core.workflows.start_sampling`'s.
 from __future__ import annotations
 
 import argparse
-import queue
 import signal
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 from ..errors import InputError
@@ -25,9 +24,9 @@ from ..workflows import (
     SamplingOutcome,
     SamplingRequest,
     SamplingSession,
-    SessionEvent,
     SessionEventKind,
     check_sampling,
+    drain,
     open_profile,
     options,
     start_sampling,
@@ -114,20 +113,12 @@ def _cell(args: argparse.Namespace, profile: Profile) -> CellSpec:
                                  connection=profile.connection, sim_seed=args.sim or 0)
 
 
-def _events(session: SamplingSession) -> Iterator[SessionEvent]:
-    while True:
-        try:
-            yield session.events.get_nowait()
-        except queue.Empty:
-            return
-
-
 def follow(session: SamplingSession) -> SamplingOutcome:
     """Print the session's notices and a progress bar for each move until it ends; its outcome."""
     bars = {phase: progress_printer(phase.value) for phase in MOTION}
     while True:
         finished = session.join(POLL_PERIOD)
-        for event in _events(session):
+        for event in drain(session.events):
             if event.kind in (SessionEventKind.NOTICE, SessionEventKind.SKIPPED):
                 print(event.text, file=sys.stderr)
             elif event.kind is SessionEventKind.MOVED and event.snapshot is not None:

@@ -7,7 +7,7 @@ The whole sequence, from a `SamplingRequest`, in a thread of its own::
     # InputError here, before anything opens or moves: the request is checked first
     while not session.join(0.1):
         session.snapshot()                       # SessionSnapshot: phase, and the run's RunSnapshot
-        session.events.get_nowait()              # SessionEvent: PHASE, NOTICE, SKIPPED, SAMPLE, MOVED, ...
+        for event in drain(session.events): ...  # SessionEvent: PHASE, NOTICE, SKIPPED, SAMPLE, MOVED, ...
     session.outcome()                            # SamplingOutcome: samples, bad reads, error, ...
     session.stop()                               # any time: the motion freezes within one cycle
 
@@ -24,10 +24,11 @@ from __future__ import annotations
 
 import queue
 import threading
+from collections.abc import Iterator
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 from ..errors import DeviceError, InputError
 from ..hal import CYCLE, REPLY_TIMEOUT, Cell, CellSpec, open_cell
@@ -59,6 +60,17 @@ FOLLOW_PERIOD = 0.05
 
 #: A random-pose seed: an integer, integers (numpy's seed sequence), or None for fresh entropy.
 Seed = int | tuple[int, ...] | None
+
+E = TypeVar("E")
+
+
+def drain(events: queue.Queue[E]) -> Iterator[E]:
+    """The events queued so far (a run's or a session's), oldest first, without waiting for more."""
+    while True:
+        try:
+            yield events.get_nowait()
+        except queue.Empty:
+            return
 
 
 @dataclass(frozen=True)
@@ -537,11 +549,7 @@ class SamplingSession:
 
     def _forward(self, run: SamplingRun) -> None:
         """Pass on the samples the run has written."""
-        while True:
-            try:
-                event = run.events.get_nowait()
-            except queue.Empty:
-                return
+        for event in drain(run.events):
             if event.kind is RunEventKind.SAMPLE:
                 self._tell(SessionEventKind.SAMPLE, row=event.row)
 
@@ -570,4 +578,4 @@ def start_sampling(request: SamplingRequest, checked: SamplingCheck | None = Non
 
 __all__ = ["MOTION", "SAFETY", "CheckedPoses", "PoseRequest", "SamplingCheck", "SamplingOutcome", "SamplingRequest",
            "SamplingSession", "SessionEvent", "SessionEventKind", "SessionPhase", "SessionSnapshot", "check_poses",
-           "check_sampling", "plan_move", "plan_samples", "simulated_truth", "skipped_poses", "start_sampling"]
+           "check_sampling", "drain", "plan_move", "plan_samples", "simulated_truth", "skipped_poses", "start_sampling"]

@@ -11,7 +11,6 @@ run are the hardware layer's threads; this screen polls the run's snapshot at
 
 from __future__ import annotations
 
-import queue
 import time
 from pathlib import Path
 from typing import Any, ClassVar
@@ -39,7 +38,7 @@ from textual.widgets import (
 from planecal_core import PlanecalError, Profile
 from planecal_core.hal import Cell
 from planecal_core.sampling import Plan, PlanKind, RunEventKind, SamplingRun, measure_distance_bias, run_plan
-from planecal_core.workflows import CheckedPoses, PoseRequest, check_poses, options, simulated_truth
+from planecal_core.workflows import CheckedPoses, PoseRequest, check_poses, drain, options, simulated_truth
 from planecal_core.workflows.sampling import Seed
 
 from ..base import SessionScreen
@@ -398,11 +397,7 @@ class SamplingScreen(SessionScreen):
             self.query_one(CellState).show(st.connection, st.laser_mm, st.fault, st.moving)
 
     def _drain(self, run: SamplingRun) -> None:
-        while True:
-            try:
-                event = run.events.get_nowait()
-            except queue.Empty:
-                return
+        for event in drain(run.events):
             if event.kind is RunEventKind.SAMPLE and event.row is not None:
                 self.query_one(SampleTable).add_sample(event.row)
             elif event.kind is RunEventKind.FAULT:
