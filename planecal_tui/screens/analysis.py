@@ -9,7 +9,7 @@ covariance predicts. Sizes left at ``auto`` are chosen from the pool.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 from rich.text import Text
@@ -126,7 +126,7 @@ class AnalysisScreen(SessionScreen):
         self.session.analysis = analysis
         subsets = analysis.subsets
         sizes, std, predicted = subsets.joint_spread_by_size()
-        table: DataTable[Any] = self.query_one("#spread", DataTable)
+        table: DataTable[str | Text] = self.query_one("#spread", DataTable)
         table.clear(columns=True)
         table.add_columns("size", "fits", *(f"q{j} std mrad" for j in subsets.joints),
                           *(f"q{j} predicted" for j in subsets.joints))

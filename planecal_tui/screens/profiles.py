@@ -38,7 +38,7 @@ class ProfileScreen(SessionScreen):
         yield Footer(compact=True)
 
     def on_mount(self) -> None:
-        table: DataTable[Any] = self.query_one("#profiles", DataTable)
+        table: DataTable[str | Text] = self.query_one("#profiles", DataTable)
         table.add_columns("", "file", "robot")
         self.action_rescan()
         table.focus()
@@ -50,7 +50,7 @@ class ProfileScreen(SessionScreen):
         """List the folders' profiles again."""
         session = self.session
         self.entries = find_profiles(session.profile_dirs)
-        table: DataTable[Any] = self.query_one("#profiles", DataTable)
+        table: DataTable[str | Text] = self.query_one("#profiles", DataTable)
         table.clear()
         for i, entry in enumerate(self.entries):
             style = "" if entry.profile is not None else "red"
@@ -91,7 +91,7 @@ class ProfileScreen(SessionScreen):
             self.notify(entry.error, title="Profile not usable", severity="error", markup=False)
             return
         self.session_app.use_profile(entry.profile)
-        table: DataTable[Any] = self.query_one("#profiles", DataTable)
+        table: DataTable[str | Text] = self.query_one("#profiles", DataTable)
         for i, other in enumerate(self.entries):
             table.update_cell(str(i), table.ordered_columns[0].key, self._marker(other))
         self.notify(f"{entry.profile.name} from {entry.path}", title="Profile in use", markup=False)

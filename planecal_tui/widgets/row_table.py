@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
-
+from rich.text import Text
 from textual.widgets import DataTable
 
 from ..css import stylesheet
 
 
-class RowTable(DataTable[Any]):
+class RowTable(DataTable[str | Text]):
     """A `DataTable` with a row cursor, zebra stripes and the class's `COLUMNS`."""
 
     DEFAULT_CSS = stylesheet(__file__)
