@@ -121,9 +121,12 @@ class AnalysisScreen(SessionScreen):
 
     @on(Analysed)
     def _analysed(self, message: Analysed) -> None:
+        # Shown from the table's own message pump: it measures its columns
+        # right after it gets its rows, before the screen draws it.
+        self.query_one("#spread", DataTable).call_later(self._show, message.analysis)
+
+    def _show(self, analysis: Analysis) -> None:
         self.query_one("#run", Button).disabled = False
-        analysis = message.analysis
-        self.session.analysis = analysis
         subsets = analysis.subsets
         sizes, std, predicted = subsets.joint_spread_by_size()
         table: DataTable[str | Text] = self.query_one("#spread", DataTable)
@@ -138,6 +141,8 @@ class AnalysisScreen(SessionScreen):
                 sizes, std.T * 1e3, [f"q{j}" for j in subsets.joints], "subset size", log_y=True))
         warnings = "; ".join(subsets.warnings)
         self._say(f"{len(subsets.rows)} sizes analysed. {warnings}".strip(), error=not subsets.rows)
+        # Last: the screens and the tests take the analysis as shown once it is here.
+        self.session.analysis = analysis
 
     def _say(self, message: str, error: bool = False) -> None:
         self.query_one("#message", Static).update(Text(message, style="bold red" if error else ""))

@@ -253,7 +253,12 @@ class OptimizationScreen(SessionScreen):
 
     @on(Calibrated)
     def _calibrated(self, message: Calibrated) -> None:
-        outcome = message.outcome
+        # Shown from the parameter table's own message pump: it measures its
+        # columns right after it gets its rows, before the screen draws it (a
+        # table drawn in between keeps its first, too narrow, cells).
+        self.query_one(ParameterTable).call_later(self._show_calibration, message.outcome)
+
+    def _show_calibration(self, outcome: CalibrationOutcome) -> None:
         self.query_one("#run", Button).disabled = False
         self._show(outcome)
         if outcome.success:
