@@ -1,0 +1,63 @@
+"""Whole-file writes through a synced temporary file and a rename; JSON without NaN."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from planecal_core.errors import InputError
+from planecal_core.files import atomic_write, backup_path, dumps_json
+
+
+def test_a_new_file_is_written_and_an_existing_one_only_when_asked(tmp_path):
+    target = tmp_path / "p.toml"
+    assert atomic_write(target, "one\n", what="profile") is None
+    assert target.read_text() == "one\n"
+    with pytest.raises(InputError, match=r"p\.toml: file exists"):
+        atomic_write(target, "two\n", what="profile")
+    assert target.read_text() == "one\n"
+    assert atomic_write(target, "two\n", what="profile", overwrite=True) is None
+    assert target.read_text() == "two\n"
+    saved = atomic_write(target, "three\n", what="profile", overwrite=True, backup=True)
+    assert saved == backup_path(target) and saved.read_text() == "two\n" and target.read_text() == "three\n"
+    # Nothing of the temporary files is left beside it.
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.toml", "p.toml.bak"]
+
+
+def test_a_missing_folder_is_named(tmp_path):
+    with pytest.raises(InputError, match=r"cannot write report: folder .*nowhere does not exist"):
+        atomic_write(tmp_path / "nowhere" / "r.md", "x", what="report")
+
+
+def test_a_write_that_fails_part_way_leaves_the_old_file(tmp_path):
+    # A file-size limit of 1 KiB (ulimit -f 1) stops the write of 4 KiB part way.
+    target = tmp_path / "p.toml"
+    target.write_text("old\n")
+    script = (
+        "import resource, signal, sys\n"
+        "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+        "resource.setrlimit(resource.RLIMIT_FSIZE, (1024, 1024))\n"
+        "from planecal_core.files import atomic_write\n"
+        "from planecal_core.errors import InputError\n"
+        "try:\n"
+        f"    atomic_write({str(target)!r}, 'x' * 4096, what='profile', overwrite=True, backup=True)\n"
+        "except InputError as exc:\n"
+        "    print(exc)\n"
+        "    sys.exit(2)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2, done.stderr
+    assert "cannot write profile" in done.stdout
+    assert target.read_text() == "old\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.toml"]
+
+
+def test_json_has_null_for_every_number_that_is_not_finite():
+    data = {"a": math.nan, "b": [1.0, math.inf, -math.inf], "c": np.array([1.5, np.nan]), "d": np.float64(2.0),
+            "e": (np.int64(3), None, "s")}
+    text = dumps_json(data)
+    assert "NaN" not in text and "Infinity" not in text
+    assert json.loads(text) == {"a": None, "b": [1.0, None, None], "c": [1.5, None], "d": 2.0, "e": [3, None, "s"]}
