@@ -29,10 +29,14 @@ class SessionApp(App[None]):
         self.update_subtitle()
 
     def update_subtitle(self) -> None:
+        """Show `subtitle` in the header."""
+        self.sub_title = self.subtitle()
+
+    def subtitle(self) -> str:
         """The header's second line: the profile in use and the cell."""
         profile = self.session.profile
         name = profile.name if profile is not None else "no profile"
-        self.sub_title = f"{name} · {self.session.cell.describe()}"
+        return f"{name} · {self.session.cell.describe()}"
 
 
 def session_app(node: MessagePump) -> SessionApp:

@@ -69,9 +69,10 @@ class SamplingScreen(SessionScreen):
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("ctrl+g", "generate", "Generate"),
         Binding("ctrl+r", "move", "Move"),
-        # Stop wins over every widget: Escape always, space while something moves.
+        # Stop wins over every widget. While something moves the app's own
+        # Esc, space and ctrl+c stop it, on every screen; this one also
+        # freezes a held delta when no run is under way.
         Binding("escape", "stop", "Stop", priority=True),
-        Binding("space", "stop_if_moving", "Stop", show=False, priority=True),
         Binding("ctrl+t", "next_tab", "Next tab", show=False),
     ]
 
@@ -357,15 +358,6 @@ class SamplingScreen(SessionScreen):
         session.stop()
         if was_moving:
             self._say("Stop: motion frozen.", error=True)
-
-    def action_stop_if_moving(self) -> None:
-        """Stop, when something moves (space types a space otherwise)."""
-        self.action_stop()
-
-    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
-        if action == "stop_if_moving":
-            return self.session.moving
-        return True
 
     def action_next_tab(self) -> None:
         """Show the next tab."""
