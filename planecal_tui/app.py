@@ -124,6 +124,9 @@ class PlanecalApp(SessionApp):
         await super().on_event(event)
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action == "switch_mode":
+            # The footer has no room at 80 columns for the key of the screen already shown.
+            return parameters != (self.current_mode,)
         if action == "hide_help_panel":
             return bool(self.screen.query("HelpPanel"))
         return True

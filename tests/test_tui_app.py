@@ -6,6 +6,7 @@ import pytest
 
 from planecal_tui.app import ACTIONS
 from planecal_tui.screens import ConfirmDialog, HelpDialog, OptimizationScreen
+from planecal_tui.widgets import Choice
 from tests.support.tui import wait_until
 from tests.test_tui_sampling import connected, deltas_after, sim_app, start_moving
 
@@ -103,3 +104,19 @@ async def test_the_palette_offers_every_action_and_runs_it_on_its_screen(tmp_pat
         await generate.callback()
         await wait_until(pilot, lambda: screen.plan is not None, "the plan the palette asked for")
         assert app.screen is screen
+
+
+async def test_path_choice_and_checkboxes_show_their_state_without_colour(tmp_path):
+    app = sim_app(tmp_path)
+    async with app.run_test(size=(80, 24)) as pilot:
+        screen = await connected(app, pilot)
+        chosen = [str(button.render()) for button in screen.query_one("#kind").query(Choice)]
+        assert len(chosen) == 3
+        # One path is chosen: one filled dot, the others hollow.
+        assert sum("\u25cf" in text for text in chosen) == 1
+        assert sum("\u25cb" in text for text in chosen) == len(chosen) - 1
+        random = screen.query_one("#random")
+        assert "X" in str(random.render())
+        random.toggle()
+        await pilot.pause()
+        assert "X" not in str(random.render())

@@ -69,7 +69,7 @@ class AnalysisScreen(SessionScreen):
         yield DataTable(id="spread", cursor_type="row", zebra_stripes=True)
         yield PlotView("Spread of the joint offsets [mrad] against subset size", id="plot-spread",
                        placeholder="run the analysis (ctrl+r) after an optimization (F4)")
-        yield Footer(compact=True)
+        yield Footer(compact=True, show_command_palette=False)
 
     def on_screen_resume(self) -> None:
         calibration = self.session.calibration

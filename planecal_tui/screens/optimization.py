@@ -138,7 +138,7 @@ class OptimizationScreen(SessionScreen):
                     yield PlotView("Max |model error| per iteration [mm]", id="plot-convergence")
                     yield PlotView("Model error, initial parameters [mm]", id="plot-initial")
                     yield PlotView("Model error, updated parameters [mm]", id="plot-updated")
-        yield Footer(compact=True)
+        yield Footer(compact=True, show_command_palette=False)
 
     def on_mount(self) -> None:
         self.query_one(ResultSummary).show(None)

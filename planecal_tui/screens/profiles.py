@@ -35,7 +35,7 @@ class ProfileScreen(SessionScreen):
                 yield DataTable(id="profiles", cursor_type="row", zebra_stripes=True)
                 yield Static("", id="folders")
             yield Static("", id="details")
-        yield Footer(compact=True)
+        yield Footer(compact=True, show_command_palette=False)
 
     def on_mount(self) -> None:
         table: DataTable[str | Text] = self.query_one("#profiles", DataTable)

@@ -28,7 +28,6 @@ from textual.widgets import (
     Header,
     Input,
     Label,
-    RadioButton,
     RadioSet,
     Static,
     TabbedContent,
@@ -45,7 +44,7 @@ from ..base import SessionScreen
 from ..css import stylesheet
 from ..fields import FieldError, read_field
 from ..session import CellChoice, Session
-from ..widgets import CellSettings, CellState, JointReadout, RunProgress, SafetyBanner, SampleTable
+from ..widgets import CellSettings, CellState, Check, Choice, JointReadout, RunProgress, SafetyBanner, SampleTable
 from ..work import Failed, deliver
 
 KINDS = ((PlanKind.HOME, "To home"), (PlanKind.CALIBRATION, "To calibration position"),
@@ -125,14 +124,14 @@ class SamplingScreen(SessionScreen):
             with Vertical(id="controls"):
                 with RadioSet(id="kind", compact=True):
                     for kind, label in KINDS:
-                        yield RadioButton(label, value=kind == "samples", id=f"kind-{kind}")
+                        yield Choice(label, value=kind == "samples", id=f"kind-{kind}")
                 with Horizontal(classes="row"):
                     yield Label("Samples/plate", classes="label")
                     yield Input("30", id="count", compact=True)
                 with Horizontal(classes="row"):
                     yield Label("Fixed dist. mm", classes="label")
                     yield Input("0", id="fixed", compact=True, tooltip="0 = a random distance for every sample")
-                yield Checkbox("Random orientation", value=True, id="random", compact=True)
+                yield Check("Random orientation", value=True, id="random", compact=True)
                 with Horizontal(classes="row"):
                     yield Label("Planes", classes="label")
                     yield Input("all", id="planes", compact=True, tooltip="all, or plate numbers such as 1,3")
@@ -154,7 +153,7 @@ class SamplingScreen(SessionScreen):
                 with TabPane("Settings", id="settings"):
                     yield CellSettings(id="cell-settings")
         yield Static("", id="message")
-        yield Footer(compact=True)
+        yield Footer(compact=True, show_command_palette=False)
 
     def on_mount(self) -> None:
         self.query_one(CellState).show("not connected")

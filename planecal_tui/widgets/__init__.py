@@ -9,11 +9,14 @@ from .result_summary import ResultSummary
 from .run_progress import RunProgress
 from .safety_banner import SafetyBanner
 from .sample_table import SampleTable
+from .toggles import Check, Choice
 from .zero_table import ZeroTable
 
 __all__ = [
     "CellSettings",
     "CellState",
+    "Check",
+    "Choice",
     "JointReadout",
     "ParameterTable",
     "PlotView",

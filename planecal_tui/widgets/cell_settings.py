@@ -17,6 +17,7 @@ from ..base import session_app
 from ..css import stylesheet
 from ..fields import FieldError, read_field
 from ..session import CellChoice
+from .toggles import Check
 
 FIELDS = (
     ("seed", "Seed"),
@@ -44,7 +45,7 @@ class CellSettings(Vertical):
         """The operator asks for one laser reading."""
 
     def compose(self) -> ComposeResult:
-        yield Checkbox("Simulated cell", value=True, id="simulated", compact=True)
+        yield Check("Simulated cell", value=True, id="simulated", compact=True)
         for key, label in FIELDS:
             with Horizontal(classes="row"):
                 yield Label(label, classes="label")
