@@ -17,8 +17,17 @@ from planecal_core import Profile
 from planecal_core.workflows import open_profile
 
 from .base import SessionApp
-from .screens import AnalysisScreen, ConfirmDialog, HelpDialog, OptimizationScreen, ProfileScreen, SamplingScreen
+from .screens import (
+    AnalysisScreen,
+    ConfirmDialog,
+    HelpDialog,
+    OptimizationScreen,
+    PlotDialog,
+    ProfileScreen,
+    SamplingScreen,
+)
 from .session import CellChoice, Session
+from .widgets import PlotView
 
 #: Screens and the function keys that switch to them (no text input uses these).
 SCREENS = (
@@ -144,6 +153,10 @@ class PlanecalApp(SessionApp):
                        if b.node is self.screen and b.binding.show and b.binding.description]
         title = next((label for mode, _, label, _ in SCREENS if mode == self.current_mode), "planecal")
         self.push_screen(HelpDialog(title, [*screen_keys, *APP_KEYS]))
+
+    def on_plot_view_enlarge(self, message: PlotView.Enlarge) -> None:
+        """A plot on the whole screen."""
+        self.push_screen(PlotDialog(message.title, message.figure))
 
     async def action_quit(self) -> None:
         """Quit; while the robot moves, ask first, and stop it before quitting."""

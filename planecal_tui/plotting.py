@@ -8,6 +8,7 @@ in module state, so figures are drawn only from Textual's thread.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -45,7 +46,7 @@ class Histogram:
     bins: int = 20
 
     def draw(self) -> bool:
-        """Bars of the counts, four labelled ticks."""
+        """Bars of the counts, four labelled ticks; the y axis in whole counts."""
         if not np.isfinite(np.asarray(self.values, dtype=float)).any():
             return False
         counts, edges = histogram_counts(self.values, bins=self.bins)
@@ -53,6 +54,8 @@ class Histogram:
         plt.bar(centres.tolist(), counts.tolist(), width=1.0, marker="hd")
         ticks = np.linspace(edges[0], edges[-1], 4)
         plt.xticks(ticks.tolist(), [_tick(t, ticks) for t in ticks])
+        _whole_ticks(plt.yticks, int(counts.max()))
+        plt.ylabel("count")
         return True
 
 
@@ -83,6 +86,9 @@ class Curve:
             plt.yscale("log")
         plt.plot(x[keep].tolist(), y[keep].tolist(), marker="braille")
         plt.scatter(x[keep].tolist(), y[keep].tolist(), marker="dot")
+        if np.all(x[keep] == np.round(x[keep])):
+            # Iterations and sizes are whole numbers: no 1.2 or 2.5 on their axis.
+            _whole_ticks(plt.xticks, int(x[keep].max()), int(x[keep].min()))
         plt.xlabel(self.xlabel)
         return True
 
@@ -119,6 +125,13 @@ class Lines:
                 drawn = True
         plt.xlabel(self.xlabel)
         return drawn
+
+
+def _whole_ticks(set_ticks: Callable[[list[float], list[str]], None], high: int, low: int = 0) -> None:
+    """At most five ticks on whole numbers from `low` to `high` (counts, iterations)."""
+    step = max(1, -(-(high - low) // 4))
+    ticks = list(range(low, high + 1, step))
+    set_ticks([float(t) for t in ticks], [str(t) for t in ticks])
 
 
 def _tick(value: float, ticks: NDArray[np.float64]) -> str:

@@ -1,10 +1,12 @@
-"""`PlotView`: a plotext figure drawn to fit the widget, redrawn on resize."""
+"""`PlotView`: a plotext figure drawn to fit the widget, redrawn on resize; Enter asks for it enlarged."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 from rich.text import Text
+from textual.binding import Binding, BindingType
+from textual.message import Message
 from textual.widget import Widget
 
 from .. import plotting
@@ -22,6 +24,17 @@ class PlotView(Widget):
     """
 
     DEFAULT_CSS = stylesheet(__file__)
+    # Focusable, so that Tab reaches a plot and Enter shows it on the whole screen.
+    can_focus = True
+    BINDINGS: ClassVar[list[BindingType]] = [Binding("enter", "enlarge", "Enlarge")]
+
+    class Enlarge(Message):
+        """Show this plot's figure on the whole screen."""
+
+        def __init__(self, title: str, figure: plotting.Figure) -> None:
+            super().__init__()
+            self.title = title
+            self.figure = figure
 
     def __init__(self, title: str, placeholder: str = "no data yet", **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -36,6 +49,11 @@ class PlotView(Widget):
         self.figure = figure
         self._drawn = None
         self.refresh()
+
+    def action_enlarge(self) -> None:
+        """Ask for the figure on the whole screen (the app shows it)."""
+        if self.figure is not None:
+            self.post_message(self.Enlarge(self.plot_title, self.figure))
 
     def render(self) -> Text:
         width, height = self.content_size
