@@ -1,6 +1,7 @@
 """The optimization screen, driven with keys as the operator would."""
 
 import json
+import re
 import shutil
 
 import numpy as np
@@ -42,7 +43,11 @@ async def test_run_and_save_recovers_the_truth(tmp_path, monkeypatch):
         table = screen.query_one("#parameters", DataTable)
         assert table.row_count == len(result.names)
         std_column = [str(table.get_row_at(i)[5]) for i in range(table.row_count)]
-        assert std_column[0] == f"{result.std[0] * 1e3:.4g}"
+        assert std_column[0] == f"{result.std[0] * 1e3:.6f}"
+        columns = [[str(table.get_row_at(i)[c]) for i in range(table.row_count)] for c in (2, 3, 4, 5)]
+        # One format down each column: fixed decimals, no exponents, no negative zero.
+        assert all(re.fullmatch(r"-?\d+\.\d{6}|not ident\.", cell) for column in columns for cell in column)
+        assert "-0.000000" not in {cell for column in columns for cell in column}
         history = [h.max_abs_error * 1e3 for h in result.history]
         np.testing.assert_allclose(screen.query_one("#plot-convergence", PlotView).figure.y, history)
         assert history[-1] < history[0]
