@@ -88,10 +88,11 @@ class SamplingScreen(SessionScreen):
     class Planned(Message):
         """A path is ready; `bias_mm` is the distance bias it allows for, when one was read."""
 
-        def __init__(self, plan: Plan, bias_mm: float | None) -> None:
+        def __init__(self, plan: Plan, bias_mm: float | None, settings: int) -> None:
             super().__init__()
             self.plan = plan
             self.bias_mm = bias_mm
+            self.settings = settings
 
     class PlanFailed(Failed):
         """No path could be made."""
@@ -110,6 +111,9 @@ class SamplingScreen(SessionScreen):
         super().__init__(**kwargs)
         self.plan: Plan | None = None
         self.plan_count = 0
+        # Counts the changes of the controls that make the path: a path made
+        # from other settings than the ones on screen is never run.
+        self._settings = 0
         self.out: str | None = None
         self.last_run: SamplingRun | None = None
         self._generation: int | None = None
@@ -275,15 +279,26 @@ class SamplingScreen(SessionScreen):
         try:
             poses = self._poses(session.link.profile, seed) if kind is PlanKind.SAMPLES else None
         except FieldError as exc:
+            # The path of earlier settings is not the one asked for now.
+            self._forget_plan("No path.")
             self._say(str(exc), error=True)
             return
         self.plan_count += 1
         self._forget_plan("Generating the path ...")
-        self._make_plan(session, kind, seed, poses, self._at_calibration)
+        self._make_plan(session, kind, seed, poses, self._at_calibration, self._settings)
+
+    @on(Input.Changed, "#count, #fixed, #planes")
+    @on(RadioSet.Changed, "#kind")
+    @on(Checkbox.Changed, "#random")
+    def _path_setting_changed(self) -> None:
+        """A control of the path changed: the path generated before is stale."""
+        self._settings += 1
+        if self.plan is not None:
+            self._forget_plan("The settings changed: Generate the path again (ctrl+g) before Move.")
 
     @work(thread=True, exclusive=True, group="plan", exit_on_error=False)
     def _make_plan(self, session: Session, kind: PlanKind, seed: Seed, poses: CheckedPoses | None,
-                   read_bias: bool) -> None:
+                   read_bias: bool, settings: int) -> None:
         def plan() -> tuple[Plan, float | None]:
             if poses is None:
                 return session.plan_move(kind, seed), None
@@ -291,10 +306,13 @@ class SamplingScreen(SessionScreen):
             bias = measure_distance_bias(link) if read_bias and link is not None else None
             return session.plan_samples(poses, bias or 0.0), bias
 
-        deliver(self, plan, lambda made: self.Planned(*made), self.PlanFailed)
+        deliver(self, plan, lambda made: self.Planned(*made, settings), self.PlanFailed)
 
     @on(Planned)
     def _planned(self, message: Planned) -> None:
+        if message.settings != self._settings:
+            self._forget_plan("The settings changed while the path was made: Generate it again (ctrl+g).")
+            return
         plan = message.plan
         self.plan = plan
         minutes, seconds = divmod(int(round(plan.duration_s)), 60)

@@ -10,7 +10,6 @@ from planecal_core.report_text import parameter_rows
 from ..css import stylesheet
 from .row_table import RowTable
 
-
 #: Every number of the table in its parameter's display unit, to the same decimals,
 #: so that a column reads down without switching to exponents.
 DECIMALS = 6
