@@ -20,6 +20,8 @@ from planecal_core.report_text import histogram_counts
 
 #: Below this many cells a plot is unreadable; the widget says so instead.
 MIN_WIDTH, MIN_HEIGHT = 24, 7
+#: Rows of a plot that are not the plot area: title, frame, tick labels, axis label.
+FRAME_ROWS = 5
 #: What a figure plots: measured values, or counts such as subset sizes and iterations.
 Numbers = NDArray[np.float64] | NDArray[np.int64]
 
@@ -27,8 +29,8 @@ Numbers = NDArray[np.float64] | NDArray[np.int64]
 class Figure(Protocol):
     """What `render` draws: a figure that draws itself into plotext's current plot."""
 
-    def draw(self) -> bool:
-        """Draw into plotext's figure; False when there is nothing finite to draw."""
+    def draw(self, width: int, height: int) -> bool:
+        """Draw into plotext's `width` x `height` cell figure; False when there is nothing finite to draw."""
         ...
 
 
@@ -45,7 +47,7 @@ class Histogram:
     values: Numbers
     bins: int = 20
 
-    def draw(self) -> bool:
+    def draw(self, width: int, height: int) -> bool:
         """Bars of the counts, four labelled ticks; the y axis in whole counts."""
         if not np.isfinite(np.asarray(self.values, dtype=float)).any():
             return False
@@ -54,7 +56,7 @@ class Histogram:
         plt.bar(centres.tolist(), counts.tolist(), width=1.0, marker="hd")
         ticks = np.linspace(edges[0], edges[-1], 4)
         plt.xticks(ticks.tolist(), [_tick(t, ticks) for t in ticks])
-        _whole_ticks(plt.yticks, int(counts.max()))
+        _whole_ticks(plt.yticks, int(counts.max()), most=_fitting_ticks(height - FRAME_ROWS))
         plt.ylabel("count")
         return True
 
@@ -75,7 +77,7 @@ class Curve:
     xlabel: str
     log_y: bool = False
 
-    def draw(self) -> bool:
+    def draw(self, width: int, height: int) -> bool:
         """The finite points (positive ones on a log axis), joined."""
         x = np.asarray(self.x, dtype=float)
         y = np.asarray(self.y, dtype=float)
@@ -88,7 +90,7 @@ class Curve:
         plt.scatter(x[keep].tolist(), y[keep].tolist(), marker="dot")
         if np.all(x[keep] == np.round(x[keep])):
             # Iterations and sizes are whole numbers: no 1.2 or 2.5 on their axis.
-            _whole_ticks(plt.xticks, int(x[keep].max()), int(x[keep].min()))
+            _whole_ticks(plt.xticks, int(x[keep].max()), int(x[keep].min()), most=_fitting_ticks(width // 4))
         plt.xlabel(self.xlabel)
         return True
 
@@ -112,7 +114,7 @@ class Lines:
     xlabel: str
     log_y: bool = False
 
-    def draw(self) -> bool:
+    def draw(self, width: int, height: int) -> bool:
         """One line per series, through its finite points."""
         x = np.asarray(self.x, dtype=float)
         drawn = False
@@ -127,9 +129,19 @@ class Lines:
         return drawn
 
 
-def _whole_ticks(set_ticks: Callable[[list[float], list[str]], None], high: int, low: int = 0) -> None:
-    """At most five ticks on whole numbers from `low` to `high` (counts, iterations)."""
-    step = max(1, -(-(high - low) // 4))
+def _fitting_ticks(room: int) -> int:
+    """How many ticks `room` rows (or label widths) hold with a gap between each: 2 to 5.
+
+    With more ticks than room plotext drops some, and which ones varies from
+    one process to the next.
+    """
+    return max(2, min(5, room // 2 + 1))
+
+
+def _whole_ticks(set_ticks: Callable[[list[float], list[str]], None], high: int, low: int = 0,
+                 most: int = 5) -> None:
+    """At most `most` ticks on whole numbers from `low` to `high` (counts, iterations)."""
+    step = max(1, -(-(high - low) // (most - 1)))
     ticks = list(range(low, high + 1, step))
     set_ticks([float(t) for t in ticks], [str(t) for t in ticks])
 
@@ -163,7 +175,7 @@ def render(figure: Figure, title: str, width: int, height: int) -> str | None:
     plt.theme("pro")
     plt.plotsize(width, height)
     plt.title(title)
-    drawn = figure.draw()
+    drawn = figure.draw(width, height)
     text: str | None = plt.build() if drawn else None
     plt.clear_figure()
     return text

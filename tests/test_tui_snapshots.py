@@ -35,8 +35,10 @@ def home(tmp_path, monkeypatch):
 
 
 async def still(pilot):
-    """No focused text field: a blinking cursor would make the picture vary."""
+    """No focused text field and no animation under way: either would make the picture vary."""
     pilot.app.screen.set_focus(None)
+    # A tab switched just before slides its underline for a while.
+    await pilot.wait_for_scheduled_animations()
     await pilot.pause()
 
 
