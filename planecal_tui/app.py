@@ -108,12 +108,12 @@ class PlanecalApp(SessionApp):
         self.exit(return_code=129)
 
     def motion_status(self) -> str:
-        """``MOVING 7/45 poses`` while the robot moves, else empty: the header shows it on every screen."""
+        """``MOVING 7/45`` (poses) while the robot moves, else empty: the header shows it on every screen."""
         run = self.session.run
         if run is None or not self.session.moving:
             return ""
         snap = run.snapshot()
-        return f"MOVING {snap.done}/{snap.total} poses · Esc stops"
+        return f"MOVING {snap.done}/{snap.total}"
 
     def subtitle(self) -> str:
         """The header's second line: MOVING with the progress first, then the profile and the cell."""

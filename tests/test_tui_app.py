@@ -1,6 +1,7 @@
 """The app's own keys: stop from every screen, MOVING in every header, quit asks first, F1, the palette's actions."""
 
 import asyncio
+import re
 
 import pytest
 
@@ -32,7 +33,7 @@ async def test_every_screen_shows_moving_and_stops_the_robot(tmp_path, screen_ke
         await pilot.press(screen_key)
         await wait_until(pilot, lambda: app.screen is not screen, "the other screen")
         await wait_until(pilot, lambda: app.sub_title.startswith("MOVING "), "MOVING in the header")
-        assert "/8 poses" in app.sub_title
+        assert re.match(r"MOVING \d+/8 ", app.sub_title), app.sub_title
         await stop_and_check(app, pilot, link.motion, run, stop_key)
         await wait_until(pilot, lambda: not app.sub_title.startswith("MOVING"), "the header to drop MOVING")
 

@@ -135,8 +135,9 @@ async def sample_and_optimize(tmp_path, cell, count, via_calibration):
         assert table.row_count == count
         written = load_samples(out)
         assert len(written) == snap.samples
-        first_good = next(i for i in range(count) if str(table.get_row_at(i)[7]) != "bad read")
-        assert [int(str(c)) for c in table.get_row_at(first_good)[1:7]] == written.counts[0].tolist()
+        first_good = next(i for i in range(count) if str(table.get_row_at(i)[1]) != "bad read")
+        assert [int(str(c)) for c in table.get_row_at(first_good)[3:9]] == written.counts[0].tolist()
+        assert float(str(table.get_row_at(first_good)[1])) == round(written.distances[0] * 1e3, 5)
 
         await pilot.press("f4")
         opt = app.screen

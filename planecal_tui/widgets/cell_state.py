@@ -37,8 +37,9 @@ class CellState(Static):
         text.append(connection, style=STYLES.get(connection, ""))
         if moving:
             text.append("  MOVING", style="bold reverse yellow")
-        text.append("   laser ")
-        text.append("-" if laser_mm is None else f"{laser_mm:.4f} mm")
+        # Two spaces, not three: at 80 columns the reading keeps its unit.
+        text.append("  laser ")
+        text.append("-" if laser_mm is None else f"{laser_mm:.3f} mm")
         if fault:
             text.append(f"\n{fault}", style="red")
         # Only a fault appearing or going changes the height.

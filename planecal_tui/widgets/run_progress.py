@@ -28,7 +28,8 @@ class RunProgress(Vertical):
             return
         self._shown = key
         self.query_one(ProgressBar).update(total=max(total, 1), progress=done)
-        text = f"{done}/{total} poses"
+        # The ETA first: the half screen of 80 columns cuts the end of the line.
+        text = f"ETA {minutes}:{seconds:02d} · {done}/{total} poses"
         if reads_laser:
-            text += f" · {samples} samples · {bad_reads} bad reads"
-        self.query_one("#progress-text", Label).update(f"{text} · ETA {minutes}:{seconds:02d}")
+            text += f" · {samples} samples · {bad_reads} bad"
+        self.query_one("#progress-text", Label).update(text)
