@@ -39,6 +39,9 @@ async def test_subset_analysis_then_report(tmp_path, monkeypatch):
                                    rng=np.random.default_rng(0))
         sizes, std, _ = expected.joint_spread_by_size()
         assert str(table.get_row_at(1)[2]) == f"{std[1, 0] * 1e3:.4f}"
+        # Every note of the analysis, whole (they scroll, never cut).
+        notes = str(screen.query_one("#notes").render())
+        assert expected.warnings and all(f"• {w}" in notes for w in expected.warnings)
         np.testing.assert_allclose(screen.query_one("#plot-spread", PlotView).figure.ys, std.T * 1e3)
 
         await pilot.press("f4", "ctrl+b")

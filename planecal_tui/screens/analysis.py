@@ -16,7 +16,7 @@ from rich.text import Text
 from textual import on, work
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
-from textual.containers import Horizontal
+from textual.containers import Horizontal, VerticalScroll
 from textual.message import Message
 from textual.widgets import Button, DataTable, Footer, Header, Input, Label, ProgressBar, Static
 
@@ -67,6 +67,9 @@ class AnalysisScreen(SessionScreen):
         yield ProgressBar(total=1, show_eta=False, id="bar")
         yield Static("", id="message")
         yield DataTable(id="spread", cursor_type="row", zebra_stripes=True)
+        # The analysis' notes can be long: they scroll (Tab to them) rather than being cut.
+        with VerticalScroll(id="notes-box"):
+            yield Static("", id="notes")
         yield PlotView("Spread of the joint offsets [mrad] against subset size", id="plot-spread",
                        placeholder="run the analysis (ctrl+r) after an optimization (F4)")
         yield Footer(compact=True, show_command_palette=False)
@@ -131,16 +134,18 @@ class AnalysisScreen(SessionScreen):
         sizes, std, predicted = subsets.joint_spread_by_size()
         table: DataTable[str | Text] = self.query_one("#spread", DataTable)
         table.clear(columns=True)
-        table.add_columns("size", "fits", *(f"q{j} std mrad" for j in subsets.joints),
-                          *(f"q{j} predicted" for j in subsets.joints))
+        # Short headers, so that the table fits 80 columns; the message names the unit.
+        table.add_columns("size", "fits", *(f"q{j} std" for j in subsets.joints),
+                          *(f"q{j} pred" for j in subsets.joints))
         for row, s, p in zip(subsets.rows, std, predicted):
             table.add_row(str(row.size), f"{row.fits}/{row.repeats}",
                           *(Text(f"{v * 1e3:.4f}", justify="right") for v in np.concatenate([s, p])))
         if len(sizes):
             self.query_one("#plot-spread", PlotView).show(plotting.Lines(
                 sizes, std.T * 1e3, [f"q{j}" for j in subsets.joints], "subset size", log_y=True))
-        warnings = "; ".join(subsets.warnings)
-        self._say(f"{len(subsets.rows)} sizes analysed. {warnings}".strip(), error=not subsets.rows)
+        self._say(f"{len(subsets.rows)} sizes analysed: the spread (std) of each offset over the subsets and "
+                  "the spread the pool's covariance predicts (pred), mrad.", error=not subsets.rows)
+        self.query_one("#notes", Static).update("\n".join(f"• {w}" for w in subsets.warnings))
         # Last: the screens and the tests take the analysis as shown once it is here.
         self.session.analysis = analysis
 
