@@ -183,3 +183,22 @@ async def test_outliers_off_in_the_profile_is_a_zero_threshold(tmp_path):
         await pilot.press("ctrl+r")
         await settle(pilot)
         assert app.screen.result.options == SolverOptions(outlier_sigma=3.5, eliminate_outliers=False)
+
+
+async def test_opening_a_bad_file_clears_the_last_results(tmp_path, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    bad = tmp_path / "bad.txt"
+    bad.write_text("q1 q2 q3 q4 q5 q6 Dm\n1 2 3\n")
+    app = make_app(profile=PROFILE, save_dir=tmp_path, sample_dir=SAMPLES.parent, start="optimization")
+    async with app.run_test(size=(100, 30)) as pilot:
+        screen = app.screen
+        await open_file(app, pilot, "examples/mc70_samples.txt")
+        await pilot.press("ctrl+r")
+        await settle(pilot)
+        assert screen.outcome is not None and screen.query_one("#parameters", DataTable).row_count
+        await open_file(app, pilot, bad)
+        assert str(bad) in message(app)
+        assert screen.outcome is None and screen.query_one("#parameters", DataTable).row_count == 0
+        await pilot.press("ctrl+s")
+        await pilot.pause()
+        assert not isinstance(app.screen, PathDialog) and "Nothing to save" in message(app)

@@ -191,6 +191,7 @@ async def test_stop_with_space_or_escape_freezes_the_motion(tmp_path):
             await asyncio.to_thread(run.join, 10)
             await wait_until(pilot, lambda: app.session.run is None, "the screen to see the stop")
             assert run.snapshot().stopped and "Stopped after" in message(app)
+            assert f"kept in {screen.out}" in message(app)  # the file that holds what was taken
             assert screen.plan is None  # the robot is elsewhere now: plan again
 
 

@@ -217,6 +217,8 @@ class OptimizationScreen(SessionScreen):
             self._say("Choose a profile first (F2).", error=True)
             return
         self._say(f"Loading {path} ...")
+        # What was shown belongs to the file before: not to be saved under this one's name.
+        self._show(None)
         self._load(path, profile)
 
     @work(thread=True, exclusive=True, group="optimization", exit_on_error=False)

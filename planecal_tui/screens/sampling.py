@@ -433,7 +433,8 @@ class SamplingScreen(SessionScreen):
         if snap.fault:
             return
         if snap.stopped:
-            self._say(f"Stopped after {snap.done} of {snap.total} poses.", error=True)
+            kept = f"; {snap.samples} samples, {snap.bad_reads} bad reads kept in {self.out}" if self.out else ""
+            self._say(f"Stopped after {snap.done} of {snap.total} poses{kept}.", error=True)
         elif run.plan.reads_laser:
             self._say(f"Done: {snap.samples} samples, {snap.bad_reads} bad reads, in {self.out}. "
                       "Optimize them with F4.")
