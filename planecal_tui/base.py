@@ -5,6 +5,7 @@ from __future__ import annotations
 from textual.app import App
 from textual.message_pump import MessagePump
 from textual.screen import Screen
+from textual.widgets import TabbedContent, TabPane
 
 from planecal_core import Profile
 
@@ -54,7 +55,16 @@ def session_app(node: MessagePump) -> SessionApp:
 
 
 class SessionScreen(Screen[None]):
-    """A screen of a `SessionApp`."""
+    """A screen of a `SessionApp`; one with a ``#tabs`` `TabbedContent` cycles it with `action_next_tab`."""
+
+    def action_next_tab(self) -> None:
+        """Show the next tab of ``#tabs``."""
+        tabs = self.query_one("#tabs", TabbedContent)
+        panes = [pane.id for pane in tabs.query(TabPane)]
+        # A widget keeping the focus in the pane being hidden would hand it to
+        # its neighbour there, and that pulls its tab back into view.
+        self.set_focus(None)
+        tabs.active = str(panes[(panes.index(tabs.active) + 1) % len(panes)])
 
     @property
     def session_app(self) -> SessionApp:

@@ -121,3 +121,19 @@ async def test_path_choice_and_checkboxes_show_their_state_without_colour(tmp_pa
         random.toggle()
         await pilot.pause()
         assert "X" not in str(random.render())
+
+
+async def test_ctrl_t_cycles_the_tabs_whatever_has_the_focus(tmp_path):
+    app = sim_app(tmp_path)
+    async with app.run_test(size=(80, 24)) as pilot:
+        screen = await connected(app, pilot)
+        tabs = screen.query_one("#tabs")
+        tabs.active = "settings"
+        await pilot.pause()
+        screen.query_one("#connect").focus()
+        await pilot.press("ctrl+t")
+        await pilot.pause()
+        assert tabs.active == "live"
+        await pilot.press("ctrl+t", "ctrl+t")
+        await pilot.pause()
+        assert tabs.active == "settings"

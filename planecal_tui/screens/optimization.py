@@ -46,8 +46,6 @@ from ..widgets import ParameterTable, PlotView, ResultSummary, ZeroTable
 from ..work import Failed, deliver
 from .path_dialog import PathDialog
 
-TABS = ("results", "zeros", "plots")
-
 
 class OptimizationScreen(SessionScreen):
     """Sample file, solver controls, results, plots, save, report.
@@ -354,11 +352,6 @@ class OptimizationScreen(SessionScreen):
     @on(ReportFailed)
     def _report_failed(self, message: ReportFailed) -> None:
         self._say(message.text, error=True)
-
-    def action_next_tab(self) -> None:
-        """Show the next tab."""
-        tabs = self.query_one("#tabs", TabbedContent)
-        tabs.active = TABS[(TABS.index(tabs.active) + 1) % len(TABS)]
 
     # -- showing --------------------------------------------------------------
 

@@ -50,7 +50,6 @@ from ..work import Failed, deliver
 KINDS = ((PlanKind.HOME, "To home"), (PlanKind.CALIBRATION, "To calibration position"),
          (PlanKind.SAMPLES, "Sampling"))
 POLL_PERIOD = 0.1
-TABS = ("live", "samples", "settings")
 
 
 class SamplingScreen(SessionScreen):
@@ -375,11 +374,6 @@ class SamplingScreen(SessionScreen):
         session.stop()
         if was_moving:
             self._say("Stop: motion frozen.", error=True)
-
-    def action_next_tab(self) -> None:
-        """Show the next tab."""
-        tabs = self.query_one("#tabs", TabbedContent)
-        tabs.active = TABS[(TABS.index(tabs.active) + 1) % len(TABS)]
 
     def _set_running(self, running: bool) -> None:
         for widget_id in ("kind", "count", "fixed", "random", "planes", "out", "generate", "cell-settings"):
