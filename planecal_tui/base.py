@@ -5,6 +5,7 @@ from __future__ import annotations
 from textual.app import App
 from textual.message_pump import MessagePump
 from textual.screen import Screen
+from textual.widgets import TabbedContent, TabPane
 
 from planecal_core import Profile
 
@@ -29,10 +30,14 @@ class SessionApp(App[None]):
         self.update_subtitle()
 
     def update_subtitle(self) -> None:
+        """Show `subtitle` in the header."""
+        self.sub_title = self.subtitle()
+
+    def subtitle(self) -> str:
         """The header's second line: the profile in use and the cell."""
         profile = self.session.profile
         name = profile.name if profile is not None else "no profile"
-        self.sub_title = f"{name} · {self.session.cell.describe()}"
+        return f"{name} · {self.session.cell.describe()}"
 
 
 def session_app(node: MessagePump) -> SessionApp:
@@ -50,7 +55,16 @@ def session_app(node: MessagePump) -> SessionApp:
 
 
 class SessionScreen(Screen[None]):
-    """A screen of a `SessionApp`."""
+    """A screen of a `SessionApp`; one with a ``#tabs`` `TabbedContent` cycles it with `action_next_tab`."""
+
+    def action_next_tab(self) -> None:
+        """Show the next tab of ``#tabs``."""
+        tabs = self.query_one("#tabs", TabbedContent)
+        panes = [pane.id for pane in tabs.query(TabPane)]
+        # A widget keeping the focus in the pane being hidden would hand it to
+        # its neighbour there, and that pulls its tab back into view.
+        self.set_focus(None)
+        tabs.active = str(panes[(panes.index(tabs.active) + 1) % len(panes)])
 
     @property
     def session_app(self) -> SessionApp:

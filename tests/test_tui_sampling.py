@@ -135,8 +135,9 @@ async def sample_and_optimize(tmp_path, cell, count, via_calibration):
         assert table.row_count == count
         written = load_samples(out)
         assert len(written) == snap.samples
-        first_good = next(i for i in range(count) if str(table.get_row_at(i)[7]) != "bad read")
-        assert [int(str(c)) for c in table.get_row_at(first_good)[1:7]] == written.counts[0].tolist()
+        first_good = next(i for i in range(count) if str(table.get_row_at(i)[1]) != "bad read")
+        assert [int(str(c)) for c in table.get_row_at(first_good)[3:9]] == written.counts[0].tolist()
+        assert float(str(table.get_row_at(first_good)[1])) == round(written.distances[0] * 1e3, 5)
 
         await pilot.press("f4")
         opt = app.screen
@@ -190,6 +191,7 @@ async def test_stop_with_space_or_escape_freezes_the_motion(tmp_path):
             await asyncio.to_thread(run.join, 10)
             await wait_until(pilot, lambda: app.session.run is None, "the screen to see the stop")
             assert run.snapshot().stopped and "Stopped after" in message(app)
+            assert f"kept in {screen.out}" in message(app)  # the file that holds what was taken
             assert screen.plan is None  # the robot is elsewhere now: plan again
 
 

@@ -46,8 +46,6 @@ from ..widgets import ParameterTable, PlotView, ResultSummary, ZeroTable
 from ..work import Failed, deliver
 from .path_dialog import PathDialog
 
-TABS = ("results", "zeros", "plots")
-
 
 class OptimizationScreen(SessionScreen):
     """Sample file, solver controls, results, plots, save, report.
@@ -138,7 +136,7 @@ class OptimizationScreen(SessionScreen):
                     yield PlotView("Max |model error| per iteration [mm]", id="plot-convergence")
                     yield PlotView("Model error, initial parameters [mm]", id="plot-initial")
                     yield PlotView("Model error, updated parameters [mm]", id="plot-updated")
-        yield Footer(compact=True)
+        yield Footer(compact=True, show_command_palette=False)
 
     def on_mount(self) -> None:
         self.query_one(ResultSummary).show(None)
@@ -217,6 +215,8 @@ class OptimizationScreen(SessionScreen):
             self._say("Choose a profile first (F2).", error=True)
             return
         self._say(f"Loading {path} ...")
+        # What was shown belongs to the file before: not to be saved under this one's name.
+        self._show(None)
         self._load(path, profile)
 
     @work(thread=True, exclusive=True, group="optimization", exit_on_error=False)
@@ -352,11 +352,6 @@ class OptimizationScreen(SessionScreen):
     @on(ReportFailed)
     def _report_failed(self, message: ReportFailed) -> None:
         self._say(message.text, error=True)
-
-    def action_next_tab(self) -> None:
-        """Show the next tab."""
-        tabs = self.query_one("#tabs", TabbedContent)
-        tabs.active = TABS[(TABS.index(tabs.active) + 1) % len(TABS)]
 
     # -- showing --------------------------------------------------------------
 

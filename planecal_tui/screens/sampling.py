@@ -28,7 +28,6 @@ from textual.widgets import (
     Header,
     Input,
     Label,
-    RadioButton,
     RadioSet,
     Static,
     TabbedContent,
@@ -45,13 +44,12 @@ from ..base import SessionScreen
 from ..css import stylesheet
 from ..fields import FieldError, read_field
 from ..session import CellChoice, Session
-from ..widgets import CellSettings, CellState, JointReadout, RunProgress, SafetyBanner, SampleTable
+from ..widgets import CellSettings, CellState, Check, Choice, JointReadout, RunProgress, SafetyBanner, SampleTable
 from ..work import Failed, deliver
 
 KINDS = ((PlanKind.HOME, "To home"), (PlanKind.CALIBRATION, "To calibration position"),
          (PlanKind.SAMPLES, "Sampling"))
 POLL_PERIOD = 0.1
-TABS = ("live", "samples", "settings")
 
 
 class SamplingScreen(SessionScreen):
@@ -69,9 +67,10 @@ class SamplingScreen(SessionScreen):
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("ctrl+g", "generate", "Generate"),
         Binding("ctrl+r", "move", "Move"),
-        # Stop wins over every widget: Escape always, space while something moves.
+        # Stop wins over every widget. While something moves the app's own
+        # Esc, space and ctrl+c stop it, on every screen; this one also
+        # freezes a held delta when no run is under way.
         Binding("escape", "stop", "Stop", priority=True),
-        Binding("space", "stop_if_moving", "Stop", show=False, priority=True),
         Binding("ctrl+t", "next_tab", "Next tab", show=False),
     ]
 
@@ -88,10 +87,11 @@ class SamplingScreen(SessionScreen):
     class Planned(Message):
         """A path is ready; `bias_mm` is the distance bias it allows for, when one was read."""
 
-        def __init__(self, plan: Plan, bias_mm: float | None) -> None:
+        def __init__(self, plan: Plan, bias_mm: float | None, settings: int) -> None:
             super().__init__()
             self.plan = plan
             self.bias_mm = bias_mm
+            self.settings = settings
 
     class PlanFailed(Failed):
         """No path could be made."""
@@ -110,6 +110,9 @@ class SamplingScreen(SessionScreen):
         super().__init__(**kwargs)
         self.plan: Plan | None = None
         self.plan_count = 0
+        # Counts the changes of the controls that make the path: a path made
+        # from other settings than the ones on screen is never run.
+        self._settings = 0
         self.out: str | None = None
         self.last_run: SamplingRun | None = None
         self._generation: int | None = None
@@ -124,14 +127,14 @@ class SamplingScreen(SessionScreen):
             with Vertical(id="controls"):
                 with RadioSet(id="kind", compact=True):
                     for kind, label in KINDS:
-                        yield RadioButton(label, value=kind == "samples", id=f"kind-{kind}")
+                        yield Choice(label, value=kind == "samples", id=f"kind-{kind}")
                 with Horizontal(classes="row"):
                     yield Label("Samples/plate", classes="label")
                     yield Input("30", id="count", compact=True)
                 with Horizontal(classes="row"):
                     yield Label("Fixed dist. mm", classes="label")
                     yield Input("0", id="fixed", compact=True, tooltip="0 = a random distance for every sample")
-                yield Checkbox("Random orientation", value=True, id="random", compact=True)
+                yield Check("Random orientation", value=True, id="random", compact=True)
                 with Horizontal(classes="row"):
                     yield Label("Planes", classes="label")
                     yield Input("all", id="planes", compact=True, tooltip="all, or plate numbers such as 1,3")
@@ -153,7 +156,7 @@ class SamplingScreen(SessionScreen):
                 with TabPane("Settings", id="settings"):
                     yield CellSettings(id="cell-settings")
         yield Static("", id="message")
-        yield Footer(compact=True)
+        yield Footer(compact=True, show_command_palette=False)
 
     def on_mount(self) -> None:
         self.query_one(CellState).show("not connected")
@@ -275,15 +278,26 @@ class SamplingScreen(SessionScreen):
         try:
             poses = self._poses(session.link.profile, seed) if kind is PlanKind.SAMPLES else None
         except FieldError as exc:
+            # The path of earlier settings is not the one asked for now.
+            self._forget_plan("No path.")
             self._say(str(exc), error=True)
             return
         self.plan_count += 1
         self._forget_plan("Generating the path ...")
-        self._make_plan(session, kind, seed, poses, self._at_calibration)
+        self._make_plan(session, kind, seed, poses, self._at_calibration, self._settings)
+
+    @on(Input.Changed, "#count, #fixed, #planes")
+    @on(RadioSet.Changed, "#kind")
+    @on(Checkbox.Changed, "#random")
+    def _path_setting_changed(self) -> None:
+        """A control of the path changed: the path generated before is stale."""
+        self._settings += 1
+        if self.plan is not None:
+            self._forget_plan("The settings changed: Generate the path again (ctrl+g) before Move.")
 
     @work(thread=True, exclusive=True, group="plan", exit_on_error=False)
     def _make_plan(self, session: Session, kind: PlanKind, seed: Seed, poses: CheckedPoses | None,
-                   read_bias: bool) -> None:
+                   read_bias: bool, settings: int) -> None:
         def plan() -> tuple[Plan, float | None]:
             if poses is None:
                 return session.plan_move(kind, seed), None
@@ -291,10 +305,13 @@ class SamplingScreen(SessionScreen):
             bias = measure_distance_bias(link) if read_bias and link is not None else None
             return session.plan_samples(poses, bias or 0.0), bias
 
-        deliver(self, plan, lambda made: self.Planned(*made), self.PlanFailed)
+        deliver(self, plan, lambda made: self.Planned(*made, settings), self.PlanFailed)
 
     @on(Planned)
     def _planned(self, message: Planned) -> None:
+        if message.settings != self._settings:
+            self._forget_plan("The settings changed while the path was made: Generate it again (ctrl+g).")
+            return
         plan = message.plan
         self.plan = plan
         minutes, seconds = divmod(int(round(plan.duration_s)), 60)
@@ -358,20 +375,6 @@ class SamplingScreen(SessionScreen):
         if was_moving:
             self._say("Stop: motion frozen.", error=True)
 
-    def action_stop_if_moving(self) -> None:
-        """Stop, when something moves (space types a space otherwise)."""
-        self.action_stop()
-
-    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
-        if action == "stop_if_moving":
-            return self.session.moving
-        return True
-
-    def action_next_tab(self) -> None:
-        """Show the next tab."""
-        tabs = self.query_one("#tabs", TabbedContent)
-        tabs.active = TABS[(TABS.index(tabs.active) + 1) % len(TABS)]
-
     def _set_running(self, running: bool) -> None:
         for widget_id in ("kind", "count", "fixed", "random", "planes", "out", "generate", "cell-settings"):
             self.query_one(f"#{widget_id}").disabled = running
@@ -424,7 +427,8 @@ class SamplingScreen(SessionScreen):
         if snap.fault:
             return
         if snap.stopped:
-            self._say(f"Stopped after {snap.done} of {snap.total} poses.", error=True)
+            kept = f"; {snap.samples} samples, {snap.bad_reads} bad reads kept in {self.out}" if self.out else ""
+            self._say(f"Stopped after {snap.done} of {snap.total} poses{kept}.", error=True)
         elif run.plan.reads_laser:
             self._say(f"Done: {snap.samples} samples, {snap.bad_reads} bad reads, in {self.out}. "
                       "Optimize them with F4.")
