@@ -47,6 +47,7 @@ from .calibrate import (
     outlier_threshold,
     save_calibrated_profile,
 )
+from .compensate import CompensateRequest, Compensation, compensate_file, write_corrected
 from .report import DEFAULT_GAUGE_LENGTH_MM, Report, ReportRequest, build_report, holdout_for, write_report
 from .sampling import (
     MOTION,
@@ -70,6 +71,7 @@ from .sampling import (
     skipped_poses,
     start_sampling,
 )
+from .validate import Nuisance, ValidateRequest, Validation, refit_groups, validate_file
 
 
 def open_profile(name_or_path: str | Path) -> Profile:
@@ -84,6 +86,8 @@ def open_profile(name_or_path: str | Path) -> Profile:
 
 
 __all__ = [
+    "CompensateRequest", "Compensation", "Nuisance", "ValidateRequest", "Validation", "compensate_file",
+    "refit_groups", "validate_file", "write_corrected",
     "DEFAULT_BOOTSTRAP",
     "DEFAULT_GAUGE_LENGTH_MM",
     "MOTION",
