@@ -17,7 +17,7 @@ import pytest
 
 from planecal_core import calibrate, counts_from_joints, flange2base, joints_from_counts, load_poses, save_profile
 from planecal_core.cli import main
-from planecal_core.kinematics import A, ALPHA, D, flange2base_transforms
+from planecal_core.kinematics import ALPHA, A, D, flange2base_transforms
 from planecal_core.samples import PoseSet, save_poses
 from planecal_core.transforms import rot_z
 from planecal_core.workflows import CompensateRequest
