@@ -234,7 +234,8 @@ class Validation:
     def text(self) -> str:
         """The summary ``planecal validate`` prints."""
         s = self.summary
-        lines = [f"{s.rows} samples of {self.samples.path} predicted with {self.profile.path or 'the profile'}"
+        lines = [f"{s.rows} samples of {self.samples.path or 'the set'} predicted with "
+                 f"{self.profile.path or 'the profile'}"
                  f" ({self.kind.key}: {self.kind.residual}); {self.samples.bad_reads} bad reads skipped"]
         if self.refit is not None:
             b = self.refit.before
@@ -243,9 +244,10 @@ class Validation:
             for p in self.refit.layout.parameters:
                 if self.refit.free[p.index]:
                     k = p.display_scale
+                    std = self.refit.std[p.index] * k
                     lines.append(f"  {p.name:<16} {self.refit.initial[p.index] * k:12.6f} -> "
-                                 f"{self.refit.parameters[p.index] * k:12.6f} +- {self.refit.std[p.index] * k:.2g}"
-                                 f" {p.unit}")
+                                 f"{self.refit.parameters[p.index] * k:12.6f} "
+                                 f"+- {f'{std:.2g}' if np.isfinite(std) else 'n/a (no degree of freedom)'} {p.unit}")
         lines.append(f"rms {s.rms:.4f} mm, mean abs {s.mean_abs:.4f} mm, max abs {s.max_abs:.4f} mm, "
                      f"mean {s.mean:+.4f} mm")
         return "\n".join(lines)
