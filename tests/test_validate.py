@@ -14,7 +14,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from planecal_core import calibrate, save_profile
+from planecal_core import ModelError, calibrate, save_profile
 from planecal_core.cli import main
 from planecal_core.samples import format_row, header_line
 from planecal_core.transforms import rot_x, rot_y
@@ -80,7 +80,7 @@ def test_the_truth_predicts_at_the_simulated_noise(cell):
 
 def test_a_calibrated_profile_predicts_an_independent_set_at_the_noise_level(cell):
     v = validation(cell, cell["calibrated"], "same")
-    assert v.summary.rows == len(cell["samples"]["same"])
+    assert v.summary.count == len(cell["samples"]["same"])
     assert v.summary.rms < NOISE_FACTOR * noise_rms(cell, "same")
 
 
@@ -225,3 +225,25 @@ def test_bad_input_exits_2_with_one_line(tmp_path, cell, capsys):
     only_bad.write_text(header_line() + format_row([8388608] * 6, None, 1))
     assert main(["validate", str(only_bad), "--profile", str(profile)]) == 2
     assert capsys.readouterr().err.strip() == f"planecal validate: {only_bad}: no valid samples to validate with"
+
+
+def test_plates_no_sample_measures_are_not_refitted(mc70_3planes):
+    rng = np.random.default_rng(5)
+    truth = make_truth(mc70_3planes, rng)
+    samples = make_samples(mc70_3planes, truth, rng, 40, planes=[0, 2])
+    v = validate_samples(ValidateRequest(truth_profile(mc70_3planes, truth), None,
+                                         frozenset({Nuisance.PLANES})), samples)
+    fitted = [p.name for p in v.refit.layout.parameters if v.refit.free[p.index]]
+    assert fitted == ["plane1.n_x", "plane1.n_y", "plane1.n_z", "plane3.n_x", "plane3.n_y", "plane3.n_z"]
+    # An unmeasured plate is simply not refitted: no warning that it cannot be determined.
+    assert v.refit.held == () and v.warnings == ()
+    np.testing.assert_array_equal(v.refit.parameters[v.refit.layout.plane(1)], v.refit.initial[v.refit.layout.plane(1)])
+
+
+def test_a_plate_behind_the_sensor_cannot_be_predicted(cell):
+    calibrated = cell["calibrated"]
+    plate = calibrated.planes[0]
+    behind = replace(calibrated, planes=(replace(plate, point=plate.point + 0.3 * plate.normal),))
+    with pytest.raises(ModelError, match=r"data row 1: the profile cannot predict its reading of plate 1 "
+                                         r"\(80 row\(s\) in all\)"):
+        validation(cell, behind, "same")

@@ -18,15 +18,16 @@ beam, measured minus predicted.
 from __future__ import annotations
 
 from collections.abc import Callable, Collection
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from enum import Enum
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
+from ..analysis.validation import ErrorStats
 from ..errors import FitError, InputError, ModelError
 from ..model import ParameterKind, ParameterLayout, SystemModel, actuators_from_counts
 from ..samples import load_samples
@@ -105,32 +106,25 @@ def refit_groups(text: str) -> frozenset[Nuisance]:
 
 
 @dataclass(frozen=True)
-class ErrorSummary:
-    """Errors of a set of samples, mm.
+class ErrorSummary(ErrorStats):
+    """`ErrorStats` of a set of samples (count, rms, max_abs, mean, std; mm) with their mean absolute error.
 
     Attributes
     ----------
-    rows : int
-    rms, mean_abs, max_abs, mean : float
+    mean_abs : float
         mm.
     """
 
-    rows: int
-    rms: float
-    mean_abs: float
-    max_abs: float
-    mean: float
+    mean_abs: float = 0.0
 
     @classmethod
-    def of(cls, errors: NDArray[np.float64]) -> ErrorSummary:
+    def of(cls, errors: ArrayLike) -> ErrorSummary:
         """The summary of errors in m, shape (n,), n > 0."""
-        e = errors * 1e3
-        return cls(len(e), float(np.sqrt(np.mean(e**2))), float(np.mean(np.abs(e))), float(np.max(np.abs(e))),
-                   float(np.mean(e)))
+        e = np.asarray(errors, dtype=float)
+        return cls(**asdict(ErrorStats.of(e)), mean_abs=float(np.mean(np.abs(e))) * 1e3)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"rows": self.rows, "rms_mm": self.rms, "mean_abs_mm": self.mean_abs, "max_abs_mm": self.max_abs,
-                "mean_mm": self.mean}
+        return super().to_dict() | {"mean_abs_mm": self.mean_abs}
 
 
 @dataclass(frozen=True, eq=False)
@@ -219,7 +213,7 @@ class Validation:
             "samples": None if self.samples.path is None else str(self.samples.path),
             "kind": self.kind.key,
             "residual": self.kind.residual,
-            "rows": s.rows,
+            "rows": s.count,
             "bad_reads": self.samples.bad_reads,
             "rms_mm": s.rms,
             "mean_abs_mm": s.mean_abs,
@@ -234,7 +228,7 @@ class Validation:
     def text(self) -> str:
         """The summary ``planecal validate`` prints."""
         s = self.summary
-        lines = [f"{s.rows} samples of {self.samples.path or 'the set'} predicted with "
+        lines = [f"{s.count} samples of {self.samples.path or 'the set'} predicted with "
                  f"{self.profile.path or 'the profile'}"
                  f" ({self.kind.key}: {self.kind.residual}); {self.samples.bad_reads} bad reads skipped"]
         if self.refit is not None:
