@@ -325,6 +325,9 @@ def _refit(predictor: _Predictor, model: SystemModel, x0: NDArray[np.float64], a
                                              prefer=kinds)
     free[np.flatnonzero(free)[~identifiable]] = False
     n_free = int(free.sum())
+    if n_free == 0:
+        raise FitError(f"{samples.path}: nothing of {', '.join(sorted(g.key for g in groups))} can be refitted "
+                       "from these samples")
     if n_free > len(samples):
         raise FitError(f"{samples.path}: {len(samples)} samples cannot determine the {n_free} parameters to refit")
 
