@@ -7,7 +7,9 @@ A plane through the origin of its frame has no such vector. A beam from
 
 `Plate` is the one plate type of the code base: the profile's plates, the
 simulated cell's true ones and the truth files' all are plates, with a
-frame in the plane and, when known, an extent.
+frame in the plane and, when known, an extent. It knows no file format:
+the documents' plate tables are read and checked by
+`planecal_core.profile.PlateTable`, which becomes a plate.
 """
 
 from __future__ import annotations
@@ -18,7 +20,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ModelError
-from .schema import UNIT_VECTOR, Kind, Record, key, nonzero, positive
 
 #: Closest approach to the base origin that a plane may have, m.
 MIN_PLANE_DISTANCE = 1e-3
@@ -144,13 +145,14 @@ def distances_to_plane(n_tildes: NDArray[np.float64], origins: NDArray[np.float6
 
 
 @dataclass(frozen=True)
-class Plate(Record):
+class Plate:
     """A plate (or an unbounded plane) in the base frame.
 
     Its length runs along `x_axis` from `point`, its width along
     ``normal x x_axis``. The fields are also the keys of a profile's
-    ``[[plane]]`` table and of a truth file's plane (`planecal_core.schema`);
-    arrays are stored read-only.
+    ``[[plane]]`` table and of a truth file's plane
+    (`planecal_core.profile.PlateTable`); arrays are stored as read-only
+    float copies.
 
     Attributes
     ----------
@@ -167,11 +169,20 @@ class Plate(Record):
         (length, width), m; None for an unbounded plane.
     """
 
-    normal: NDArray[np.float64] = key(Kind.ARRAY, (3,), check=nonzero, convert=UNIT_VECTOR)
-    point: NDArray[np.float64] = key(Kind.ARRAY, (3,))
-    name: str = key(Kind.STRING, default="")
-    x_axis: NDArray[np.float64] | None = key(Kind.ARRAY, (3,), default=None, check=nonzero)
-    size: NDArray[np.float64] | None = key(Kind.ARRAY, (2,), default=None, check=positive)
+    normal: NDArray[np.float64]
+    point: NDArray[np.float64]
+    name: str = ""
+    x_axis: NDArray[np.float64] | None = None
+    size: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        # Read-only copies: a plate can be shared without being changed behind its back.
+        for name in ("normal", "point", "x_axis", "size"):
+            value = getattr(self, name)
+            if value is not None:
+                array = np.array(value, dtype=float)
+                array.flags.writeable = False
+                object.__setattr__(self, name, array)
 
     @property
     def n_tilde(self) -> NDArray[np.float64]:

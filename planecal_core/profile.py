@@ -28,12 +28,17 @@ from .schema import (
     DEGREES,
     INVALID,
     MILLIMETRES,
+    UNIT_VECTOR,
     Kind,
     Problems,
+    Range,
     Record,
     key,
     nonnegative,
+    nonzero,
+    one_line,
     parse_record,
+    port,
     positive,
     record_table,
     section,
@@ -41,6 +46,17 @@ from .schema import (
 )
 
 T = TypeVar("T")
+
+#: The most ``[[plane]]`` tables a profile may hold.
+MAX_PLANES = 100
+#: The largest condition number of a coupling matrix (an exact one is near 1).
+MAX_COUPLING_CONDITION = 1e6
+#: How deep arrays and tables may nest in a profile (the deepest key, ``coupling``, needs 2).
+MAX_NESTING = 100
+#: Encoder counts are 32-bit signed numbers.
+COUNTS = Range(-2**31, 2**31 - 1)
+#: Loop counts and buffer sizes: positive, and small enough that a run ends.
+CYCLES = Range(1, 1_000_000)
 
 
 def _joint_list(v: tuple[int, ...]) -> str | None:
@@ -60,7 +76,46 @@ def _ordered_pairs(v: NDArray[np.float64]) -> str | None:
 
 
 def _invertible(v: NDArray[np.float64]) -> str | None:
-    return None if abs(np.linalg.det(v)) > 1e-9 else "expected an invertible 6x6 matrix"
+    # The condition number, not the determinant: 1e-3 times the identity is a fine (scaled) coupling.
+    condition = float(np.linalg.cond(v))
+    if condition <= MAX_COUPLING_CONDITION:
+        return None
+    return (f"expected an invertible 6x6 matrix, its condition number is {condition:.3g} "
+            f"(at most {MAX_COUPLING_CONDITION:g})")
+
+
+def _positive_range(v: NDArray[np.float64]) -> str | None:
+    return positive(v) or _ordered_pairs(v)
+
+
+def _boxes(v: NDArray[np.float64]) -> str | None:
+    return None if np.all(v[0] < v[1]) else "expected a box [[min x, y, z], [max x, y, z]] with min < max"
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlateTable(Record):
+    """A ``[[plane]]`` table of a profile (and a plane of a truth file): the document's side of a `Plate`.
+
+    Its fields are the plate's; the profile holds `Plate` objects built
+    from them, so the model's plate knows no file format.
+
+    Attributes
+    ----------
+    normal : ndarray, shape (3,)
+        Any non-zero normal in the document, the unit normal here.
+    point : ndarray, shape (3,)
+        m.
+    name : str
+    x_axis : ndarray, shape (3,) or None
+    size : ndarray, shape (2,) or None
+        m.
+    """
+
+    normal: NDArray[np.float64] = key(Kind.ARRAY, (3,), check=nonzero, convert=UNIT_VECTOR)
+    point: NDArray[np.float64] = key(Kind.ARRAY, (3,))
+    name: str = key(Kind.STRING, default="")
+    x_axis: NDArray[np.float64] | None = key(Kind.ARRAY, (3,), default=None, check=nonzero)
+    size: NDArray[np.float64] | None = key(Kind.ARRAY, (2,), default=None, check=positive)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -97,7 +152,7 @@ class EncoderSection(Record):
     """
 
     gain: NDArray[np.float64] = key(Kind.ARRAY, (6,), check=_nonzero_entries)
-    zero: NDArray[np.float64] = key(Kind.ARRAY, (6,))
+    zero: NDArray[np.float64] = key(Kind.ARRAY, (6,), check=COUNTS)
     coupling: NDArray[np.float64] = key(Kind.ARRAY, (6, 6), default=np.eye(6).tolist(), check=_invertible)
 
 
@@ -120,10 +175,10 @@ class SensorSection(Record):
 
     origin: NDArray[np.float64] = key(Kind.ARRAY, (3,))
     phi: NDArray[np.float64] = key(Kind.ARRAY, (2,))
-    range: NDArray[np.float64] = key(Kind.ARRAY, (2,), default=[65.0, 95.0], check=_ordered_pairs, name="range_mm",
+    range: NDArray[np.float64] = key(Kind.ARRAY, (2,), default=[65.0, 95.0], check=_positive_range, name="range_mm",
                                      convert=MILLIMETRES)
-    head_box: NDArray[np.float64] | None = key(Kind.ARRAY, (2, 3), default=None)
-    adapter_box: NDArray[np.float64] | None = key(Kind.ARRAY, (2, 3), default=None)
+    head_box: NDArray[np.float64] | None = key(Kind.ARRAY, (2, 3), default=None, check=_boxes)
+    adapter_box: NDArray[np.float64] | None = key(Kind.ARRAY, (2, 3), default=None, check=_boxes)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -141,7 +196,7 @@ class CalibrationSection(Record):
     """
 
     joints: tuple[int, ...] = key(Kind.INTEGERS, (None,), default=[2, 3, 4, 5], check=_joint_list)
-    max_iterations: int = key(Kind.INTEGER, default=50, check=positive)
+    max_iterations: int = key(Kind.INTEGER, default=50, check=CYCLES)
     improvement_limit: float = key(Kind.NUMBER, default=1e-10, check=nonnegative)
     outlier_sigma: float = key(Kind.NUMBER, default=4.0, check=positive)
     eliminate_outliers: bool = key(Kind.BOOLEAN, default=True)
@@ -162,13 +217,13 @@ class SamplingSection(Record):
     """
 
     calibration_position_deg: NDArray[np.float64] | None = key(Kind.ARRAY, (6,), default=None)
-    cone_deg: float = key(Kind.NUMBER, default=30.0, check=nonnegative)
-    dwell_cycles: int = key(Kind.INTEGER, default=5, check=positive)
+    cone_deg: float = key(Kind.NUMBER, default=30.0, check=Range(0, 90, high_open=True))
+    dwell_cycles: int = key(Kind.INTEGER, default=5, check=CYCLES)
     distance_margin_mm: float = key(Kind.NUMBER, default=5.0, check=nonnegative)
     edge_margin_mm: float = key(Kind.NUMBER, default=20.0, check=nonnegative)
     stable_spread_mm: float = key(Kind.NUMBER, default=0.005, check=positive)
-    buffer_size: int = key(Kind.INTEGER, default=100, check=positive)
-    max_out_of_range: int = key(Kind.INTEGER, default=400, check=positive)
+    buffer_size: int = key(Kind.INTEGER, default=100, check=CYCLES)
+    max_out_of_range: int = key(Kind.INTEGER, default=400, check=CYCLES)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -176,10 +231,10 @@ class ConnectionSection(Record):
     """``[connection]``: where the real devices are (seed appendix C, 7.1.3)."""
 
     rt_host: str = key(Kind.STRING, default="")
-    rt_port: int = key(Kind.INTEGER, default=5555, check=positive)
-    local_port: int = key(Kind.INTEGER, default=5556, check=positive)
+    rt_port: int = key(Kind.INTEGER, default=5555, check=port)
+    local_port: int = key(Kind.INTEGER, default=5556, check=port)
     laser_port: str = key(Kind.STRING, default="")
-    laser_baud: int = key(Kind.INTEGER, default=115200, check=positive)
+    laser_baud: int = key(Kind.INTEGER, default=115200, check=Range(1, 10_000_000))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -199,7 +254,7 @@ class CollisionSection(Record):
 
     enabled: bool = key(Kind.BOOLEAN, default=True)
     floor_z: float = key(Kind.NUMBER, default=0.0)
-    table_box: NDArray[np.float64] | None = key(Kind.ARRAY, (2, 3), default=None)
+    table_box: NDArray[np.float64] | None = key(Kind.ARRAY, (2, 3), default=None, check=_boxes)
     plate_thickness: float = key(Kind.NUMBER, default=0.01, check=positive)
     margin: float = key(Kind.NUMBER, default=0.005, check=nonnegative)
 
@@ -250,7 +305,7 @@ class Profile(Record):
     robot: RobotSection = section(RobotSection)
     encoder: EncoderSection = section(EncoderSection)
     sensor: SensorSection = section(SensorSection)
-    planes: tuple[Plate, ...] = sections(Plate, name="plane")
+    planes: tuple[Plate, ...] = sections(PlateTable, name="plane", limit=MAX_PLANES, model=Plate)
     calibration: CalibrationSection = section(CalibrationSection, required=False)
     sampling: SamplingSection = section(SamplingSection, required=False)
     connection: ConnectionSection = section(ConnectionSection, required=False)
@@ -345,14 +400,65 @@ def load_profile(path: str | Path) -> Profile:
     """
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise InputError(f"{path}: cannot read profile: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
         raise InputError(f"{path}: not a text file") from None
+    # tomllib recurses once per level: arrays nested a thousand deep exhaust the stack.
+    deep = nesting_too_deep(text)
+    if deep is not None:
+        line, name = deep
+        raise InputError(one_line(f"{path}:{line}: {name}: arrays or tables nested more than {MAX_NESTING} deep"))
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML: {exc}") from None
     return replace(profile_from_dict(data, str(path)), path=path)
+
+
+def nesting_too_deep(text: str, limit: int = MAX_NESTING) -> tuple[int, str] | None:
+    """Where a TOML text's arrays or inline tables first nest more than `limit` deep.
+
+    A scan of the brackets outside strings and comments, cheap and without
+    recursion, so that a deep document is named before the parser is given it.
+
+    Returns
+    -------
+    (int, str) or None
+        The line (1-based) and the key of the value that nests too deep.
+    """
+    depth, line, name = 0, 1, ""
+    i, n = 0, len(text)
+    line_start = 0
+    while i < n:
+        c = text[i]
+        if c == "\n":
+            line, line_start = line + 1, i + 1
+        elif c == "#":
+            end = text.find("\n", i)
+            i = n if end < 0 else end
+            continue
+        elif c in "\"'":
+            quote = c * 3 if text.startswith(c * 3, i) else c
+            j = i + len(quote)
+            while j < n and not text.startswith(quote, j):
+                j += 2 if c == '"' and text[j] == "\\" else 1
+            line += text.count("\n", i, j)
+            if "\n" in text[i:j]:
+                line_start = text.rfind("\n", i, j) + 1
+            i = j + len(quote)
+            continue
+        elif c in "[{":
+            if depth == 0:
+                name = text[line_start:i].split("=")[0].strip() or "(table header)"
+            depth += 1
+            if depth > limit:
+                return line, name
+        elif c in "]}" and depth:
+            depth -= 1
+        i += 1
+    return None
 
 
 def dict_from_profile(profile: Profile) -> dict[str, Any]:

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from .encoder import joints_from_counts
 from .errors import InputError
+from .files import atomic_write
 
 if TYPE_CHECKING:
     from types import TracebackType
@@ -371,8 +372,8 @@ def _poses_of_samples(text: str, path: Path, profile: Profile) -> PoseSet:
 
 
 def save_poses(path: str | Path, counts: Iterable[Iterable[SupportsInt]], planes: Iterable[SupportsInt],
-               comments: Iterable[str] = ()) -> None:
-    """Write a pose file (text, or CSV for a ``.csv`` path).
+               comments: Iterable[str] = (), overwrite: bool = False) -> None:
+    """Write a pose file (text, or CSV for a ``.csv`` path) whole (`planecal_core.files.atomic_write`).
 
     Parameters
     ----------
@@ -382,19 +383,18 @@ def save_poses(path: str | Path, counts: Iterable[Iterable[SupportsInt]], planes
         0-based; written 1-based.
     comments : list of str
         Lines written as ``# ...`` after the header.
+    overwrite : bool
+        Replace an existing file; without it an existing file is an error.
 
     Raises
     ------
     InputError
-        When the file cannot be written.
+        When the file exists (and `overwrite` is False) or cannot be written.
     """
     sep = "," if Path(path).suffix.lower() == ".csv" else "\t"
     text = sep.join(POSE_COLUMNS) + "\n" + "".join(f"# {c}\n" for c in comments)
     text += "".join(sep.join([str(int(c)) for c in row] + [str(int(k) + 1)]) + "\n" for row, k in zip(counts, planes))
-    try:
-        Path(path).write_text(text, encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot write pose file: {exc.strerror or exc}") from None
+    atomic_write(path, text, what="pose file", overwrite=overwrite)
 
 
 def format_row(counts: Iterable[SupportsInt], distance_mm: float | None, plane: int | None = None,

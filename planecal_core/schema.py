@@ -14,7 +14,7 @@ keys is listed once, in the field that holds it.
 
 from __future__ import annotations
 
-import math
+import reprlib
 from collections.abc import Callable, Mapping
 from dataclasses import Field, dataclass, field, fields
 from enum import Enum
@@ -33,6 +33,14 @@ REQUIRED: Any = object()
 INVALID: Any = object()
 #: Columns of a DH row (m and rad).
 DH_COLUMNS = ("d", "a", "alpha", "theta")
+#: How many tables an array of tables may hold unless its key says otherwise.
+MAX_TABLES = 100
+#: How many problems one message lists before it counts the rest.
+MAX_PROBLEMS = 20
+
+#: Values quoted in messages: a few levels and items of them, so a message stays one short line.
+_QUOTE = reprlib.Repr()
+_QUOTE.maxlevel, _QUOTE.maxlist, _QUOTE.maxdict, _QUOTE.maxstring, _QUOTE.maxother, _QUOTE.maxlong = 3, 8, 8, 40, 40, 40
 
 R = TypeVar("R", bound="Record")
 Check = Callable[[Any], "str | None"]
@@ -125,6 +133,11 @@ class Key:
         The record type of a TABLE or TABLES value.
     aliases : tuple of str
         Older documents' names for the key, read but not written.
+    limit : int
+        The most tables a TABLES value may hold (`MAX_TABLES`).
+    model : type or None
+        The plain frozen dataclass a TABLE or TABLES value becomes in the
+        model, with the same fields as `record` (None: the record itself).
     """
 
     kind: Kind
@@ -135,6 +148,8 @@ class Key:
     convert: Convert | None = None
     record: type[Record] | None = None
     aliases: tuple[str, ...] = ()
+    limit: int = MAX_TABLES
+    model: type | None = None
 
     @property
     def required(self) -> bool:
@@ -149,8 +164,23 @@ class Key:
         if self.kind is Kind.INTEGERS:
             return tuple(int(v) for v in value)
         if self.kind is Kind.TABLES:
-            return tuple(value)
+            return tuple(self._as_model(v) for v in value)
+        if self.kind is Kind.TABLE:
+            return self._as_model(value)
         return value
+
+    def _as_model(self, record: Any) -> Any:
+        """The model's object of a parsed record (itself when the key names no model type)."""
+        if self.model is None or not isinstance(record, Record):
+            return record
+        return self.model(**{f.name: getattr(record, f.name) for f in fields(record)})
+
+    def _as_record(self, value: Any) -> Record:
+        """The record of a model object, for writing it."""
+        assert self.record is not None
+        if isinstance(value, Record):
+            return value
+        return self.record(**{f.name: getattr(value, f.name) for f in fields(self.record)})
 
     def to_model(self, value: Any) -> Any:
         """The model's value of a checked document value (or of the default)."""
@@ -180,9 +210,9 @@ class Key:
         if self.kind is Kind.NUMBER:
             return float(value)
         if self.kind is Kind.TABLE:
-            return record_table(value)
+            return record_table(self._as_record(value))
         if self.kind is Kind.TABLES:
-            return [record_table(v) for v in value]
+            return [record_table(self._as_record(v)) for v in value]
         return value
 
 
@@ -211,9 +241,15 @@ def section(record: type[Record], *, name: str | None = None, required: bool = T
     return _field(Key(Kind.TABLE, default=REQUIRED if required else {}, name=name, record=record))
 
 
-def sections(record: type[Record], *, name: str | None = None) -> Any:
-    """A record field holding one or more records (a TOML array of tables), a tuple in the model."""
-    return _field(Key(Kind.TABLES, name=name, record=record))
+def sections(record: type[Record], *, name: str | None = None, limit: int = MAX_TABLES,
+             model: type | None = None) -> Any:
+    """A record field holding one to `limit` records (a TOML array of tables), a tuple in the model.
+
+    With `model`, each record becomes that plain frozen dataclass of the
+    same fields (and is written back from one): the model's type need not
+    know the schema.
+    """
+    return _field(Key(Kind.TABLES, name=name, record=record, limit=limit, model=model))
 
 
 def _field(spec: Key) -> Any:
@@ -250,12 +286,53 @@ def finite(value: Any) -> str | None:
     return None if np.all(np.isfinite(value)) else "expected finite numbers"
 
 
-def positive(value: Any) -> str | None:
-    return None if np.all(np.asarray(value) > 0) else "expected a positive value"
+@dataclass(frozen=True)
+class Range:
+    """The check of a number, or of each number of an array: within [low, high] (open ends excluded).
+
+    Attributes
+    ----------
+    low, high : float or None
+        None: no bound on that side.
+    low_open, high_open : bool
+        The bound itself is outside the range.
+    """
+
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+
+    def __call__(self, value: Any) -> str | None:
+        v = np.asarray(value, dtype=float)
+        inside = np.ones(v.shape, dtype=bool)
+        if self.low is not None:
+            inside &= (v > self.low) if self.low_open else (v >= self.low)
+        if self.high is not None:
+            inside &= (v < self.high) if self.high_open else (v <= self.high)
+        return None if np.all(inside) else f"expected {self.expected}"
+
+    @property
+    def expected(self) -> str:
+        """What the range says, e.g. ``a value from 1 to 65535`` or ``a positive value``."""
+        if self.low == 0 and self.low_open and self.high is None:
+            return "a positive value"
+        if self.low is not None and self.high is not None and not (self.low_open or self.high_open):
+            return f"a value from {_bound(self.low)} to {_bound(self.high)}"
+        bounds = [f"{'>' if self.low_open else '>='} {_bound(self.low)}" if self.low is not None else "",
+                  f"{'<' if self.high_open else '<='} {_bound(self.high)}" if self.high is not None else ""]
+        return "a value " + " and ".join(b for b in bounds if b)
 
 
-def nonnegative(value: Any) -> str | None:
-    return None if np.all(np.asarray(value) >= 0) else "expected a value >= 0"
+def _bound(x: float) -> str:
+    """A range's bound as a message writes it: whole numbers in full (65535, 1000000)."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
+
+
+positive = Range(0, low_open=True)
+nonnegative = Range(0)
+#: A UDP port that something can be sent to.
+port = Range(1, 65535)
 
 
 def nonzero(value: Any) -> str | None:
@@ -287,9 +364,26 @@ class Problems:
         return INVALID
 
     def raise_if_any(self) -> None:
-        """Raise one `InputError` naming the source and every problem (one line), if there are any."""
+        """Raise one `InputError` naming the source and its problems (one line), if there are any.
+
+        The first `MAX_PROBLEMS` are listed, the rest counted; characters
+        that would break the line (a key's newline) are escaped.
+        """
         if self.items:
-            raise InputError(f"{self.source}: " + "; ".join(self.items))
+            shown = self.items[:MAX_PROBLEMS]
+            more = len(self.items) - len(shown)
+            text = f"{self.source}: " + "; ".join(shown) + (f"; and {more} more problem(s)" if more else "")
+            raise InputError(one_line(text))
+
+
+def one_line(text: str) -> str:
+    """`text` with every character that is not printable (a newline, a control code) escaped."""
+    return "".join(c if c.isprintable() else ascii(c)[1:-1] for c in text)
+
+
+def quote(value: Any) -> str:
+    """A short repr of a document's value, for messages: a few levels and items of it."""
+    return _QUOTE.repr(value)
 
 
 def _join(prefix: str, name: str) -> str:
@@ -304,10 +398,12 @@ def _is_integer(x: Any) -> bool:
     return isinstance(x, int) and not isinstance(x, bool)
 
 
-def _shape_of(value: Any) -> tuple[int, ...] | None:
-    """The shape of nested lists of numbers, or None when ragged or not numbers."""
+def _shape_of(value: Any, depth: int) -> tuple[int, ...] | None:
+    """The shape of nested lists of numbers at most `depth` deep, or None when ragged, deeper or not numbers."""
     if isinstance(value, list):
-        inner = {_shape_of(v) for v in value}
+        if depth == 0:
+            return None
+        inner = {_shape_of(v, depth - 1) for v in value}
         if len(inner) == 1:
             sub = inner.pop()
             return None if sub is None else (len(value),) + sub
@@ -315,8 +411,20 @@ def _shape_of(value: Any) -> tuple[int, ...] | None:
     return () if _is_number(value) else None
 
 
+def _floats(value: Any) -> NDArray[np.float64] | None:
+    """Numbers (nested lists of them) as floats; None when one is an integer too large for a float."""
+    try:
+        return np.array(value, dtype=float)
+    except OverflowError:
+        return None
+
+
 def parse_value(spec: Key, where: str, value: Any, problems: Problems) -> Any:
     """The model's value of one document value, or `INVALID` after noting its problem.
+
+    Every number must be finite (a float's NaN or infinity is refused, and
+    an integer too large for a float), then pass the key's check (a `Range`
+    or another).
 
     Parameters
     ----------
@@ -329,15 +437,19 @@ def parse_value(spec: Key, where: str, value: Any, problems: Problems) -> Any:
     """
     kind = spec.kind
     if kind is Kind.STRING and not isinstance(value, str):
-        return problems.add(where, f"expected a string, got {value!r}")
+        return problems.add(where, f"expected a string, got {quote(value)}")
     if kind is Kind.BOOLEAN and not isinstance(value, bool):
-        return problems.add(where, f"expected true or false, got {value!r}")
+        return problems.add(where, f"expected true or false, got {quote(value)}")
     if kind is Kind.INTEGER and not _is_integer(value):
-        return problems.add(where, f"expected an integer, got {value!r}")
-    if kind is Kind.NUMBER:
+        return problems.add(where, f"expected an integer, got {quote(value)}")
+    if kind in (Kind.NUMBER, Kind.INTEGER):
         if not _is_number(value):
-            return problems.add(where, f"expected a number, got {value!r}")
-        value = float(value)
+            return problems.add(where, f"expected a number, got {quote(value)}")
+        number = _floats(value)
+        if number is None or not np.isfinite(number):
+            return problems.add(where, f"expected a finite number, got {quote(value)}")
+        if kind is Kind.NUMBER:
+            value = float(value)
     if kind is Kind.DH:
         return _parse_dh(where, value, problems)
     if kind is Kind.TABLE:
@@ -349,25 +461,28 @@ def parse_value(spec: Key, where: str, value: Any, problems: Problems) -> Any:
         assert spec.record is not None
         if not isinstance(value, list) or not value:
             return problems.add(where, f"expected one or more tables ([[{where}]])")
+        if len(value) > spec.limit:
+            # Refused before any is read: each table costs memory and time later on.
+            return problems.add(where, f"expected at most {spec.limit} tables, got {len(value)}")
         record = spec.record
         parsed = [parse_value(Key(Kind.TABLE, record=record), f"{where}[{i}]", t, problems)
                   for i, t in enumerate(value)]
         return INVALID if any(p is INVALID for p in parsed) else tuple(parsed)
     if kind in (Kind.ARRAY, Kind.INTEGERS):
-        shape = _shape_of(value)
+        shape = _shape_of(value, len(spec.shape))
         want = "x".join("N" if n is None else str(n) for n in spec.shape)
         if shape is None or len(shape) != len(spec.shape) or any(w is not None and w != s
                                                                   for w, s in zip(spec.shape, shape)):
-            return problems.add(where, f"expected an array of {want} numbers, got {value!r}")
-        if kind is Kind.INTEGERS:
-            if not all(_is_integer(v) for v in value):
-                return problems.add(where, f"expected integers, got {value!r}")
-        elif finite(value) is not None:
-            return problems.add(where, "expected finite numbers")
+            return problems.add(where, f"expected an array of {want} numbers, got {quote(value)}")
+        if kind is Kind.INTEGERS and not all(_is_integer(v) for v in value):
+            return problems.add(where, f"expected integers, got {quote(value)}")
+        numbers = _floats(value)
+        if numbers is None or finite(numbers) is not None:
+            return problems.add(where, f"expected finite numbers, got {quote(value)}")
     if spec.check is not None:
         message = spec.check(np.array(value, dtype=float) if kind is Kind.ARRAY else value)
         if message:
-            return problems.add(where, f"{message}, got {value!r}")
+            return problems.add(where, f"{message}, got {quote(value)}")
     return spec.to_model(value)
 
 
@@ -386,8 +501,8 @@ def _parse_dh(where: str, rows: Any, problems: Problems) -> Any:
         for j, name in enumerate(DH_COLUMNS):
             if name not in row:
                 problems.add(f"{where}[{i}].{name}", "missing (m or rad)")
-            elif not _is_number(row[name]) or not math.isfinite(row[name]):
-                problems.add(f"{where}[{i}].{name}", f"expected a number, got {row[name]!r}")
+            elif not _is_number(row[name]) or (number := _floats(row[name])) is None or not np.isfinite(number):
+                problems.add(f"{where}[{i}].{name}", f"expected a finite number, got {quote(row[name])}")
             else:
                 out[i, j] = row[name]
     return INVALID if len(problems) > before else readonly(out)

@@ -35,9 +35,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from .encoder import joints_from_counts
 from .errors import InputError
+from .files import atomic_write, dumps_json
 from .kinematics import flange2base_transforms
 from .model import ParameterLayout, SystemModel, actuators_from_counts, beams_from_joints
 from .plane import Plate, point_normal_from_n_tilde
+from .profile import PlateTable
 from .schema import (
     INVALID,
     Key,
@@ -45,6 +47,7 @@ from .schema import (
     Problems,
     Record,
     key,
+    nonnegative,
     nonzero,
     parse_record,
     parse_value,
@@ -92,8 +95,8 @@ class CellTruth(Record):
     encoder_zero: NDArray[np.float64] = key(Kind.ARRAY, (6,), aliases=("encoder_zero_counts",))
     sensor_origin: NDArray[np.float64] = key(Kind.ARRAY, (3,))
     sensor_phi: NDArray[np.float64] = key(Kind.ARRAY, (2,))
-    plates: tuple[Plate, ...] = sections(Plate, name="planes")
-    seed: int | None = key(Kind.INTEGER, default=None)
+    plates: tuple[Plate, ...] = sections(PlateTable, name="planes", model=Plate)
+    seed: int | None = key(Kind.INTEGER, default=None, check=nonnegative)
 
     @property
     def n_tildes(self) -> NDArray[np.float64]:
@@ -275,22 +278,28 @@ def load_truth(path: str | Path) -> CellTruth:
         raise InputError(f"{path}: cannot read truth file: {exc.strerror or exc}") from None
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(f"{path}: not a JSON truth file: {exc}") from None
+    except RecursionError:
+        # The JSON parser recurses once per level.
+        raise InputError(f"{path}: not a truth file: arrays or objects nested too deep") from None
     return truth_from_dict(data, str(path))
 
 
-def save_truth(truth: CellTruth, path: str | Path) -> None:
-    """Write a truth in the current JSON form.
+def save_truth(truth: CellTruth, path: str | Path, overwrite: bool = False) -> None:
+    """Write a truth in the current JSON form (`planecal_core.files.atomic_write`).
+
+    Parameters
+    ----------
+    truth : CellTruth
+    path : str or Path
+    overwrite : bool
+        Replace an existing file; without it an existing file is an error.
 
     Raises
     ------
     InputError
-        When the file cannot be written.
+        When the file exists (and `overwrite` is False) or cannot be written.
     """
-    path = Path(path)
-    try:
-        path.write_text(json.dumps(truth.to_dict(), indent=2) + "\n", encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot write truth: {exc.strerror or exc}") from None
+    atomic_write(path, dumps_json(truth.to_dict()) + "\n", what="truth", overwrite=overwrite)
 
 
 def check_truth(truth: CellTruth, profile: Profile, source: str = "truth") -> None:

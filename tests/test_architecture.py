@@ -232,12 +232,7 @@ RULES = [
 
 #: Imports that break a rule today, with why they stay (each is reported; the
 #: test fails when one goes, so that this list shrinks with the code).
-KNOWN = {
-    ("planecal_core/plane.py", "planecal_core.schema",
-     "the model never imports file formats (Profile and SampleSet under TYPE_CHECKING only)"):
-    "Plate is a schema Record, so that the profile's and the truth's plate tables parse from its fields; "
-    "undoing it means a document-side plate record in profile.py, not a one-line import move",
-}
+KNOWN: dict[tuple[str, str, str], str] = {}
 
 
 def violations(rule: Rule) -> set[tuple[str, str, str]]:

@@ -85,7 +85,7 @@ def test_calibrated_profile_saves_and_loads_unchanged(tmp_path, mc70):
         ('name = "NACHI MC70"', 'name = "NACHI MC70"\ncolour = "red"', r"robot\.colour: unknown key"),
         ("phi = [1.2427, -1.0472]", "phi = [1.2427]", r"sensor\.phi: expected an array of 2 numbers"),
         ("phi = [1.2427, -1.0472]", "", r"sensor\.phi: missing"),
-        ("{ d = 0.99,", "{ d = 'x',", r"robot\.dh\[3\]\.d: expected a number"),
+        ("{ d = 0.99,", "{ d = 'x',", r"robot\.dh\[3\]\.d: expected a finite number"),
         ("joints = [2, 3, 4, 5]", "joints = [2, 7]", r"calibration\.joints: expected joint numbers from 1 to 6"),
         ("point = [0.729, 0.737, 0.484]", "point = [0.0, 0.0, 0.0]", r"plane\[0\]: .*base origin"),
         ("[calibration]", "[calibrate]", r"calibrate: unknown section"),
@@ -96,7 +96,8 @@ def test_calibrated_profile_saves_and_loads_unchanged(tmp_path, mc70):
         ("point = [0.729, 0.737, 0.484]", "point = [0.729, 0.737, 0.484]\nx_axis = [0.0, -0.27, 0.96]",
          r"plane\[0\]\.x_axis: expected a direction along the plate"),
         ("[calibration]", "[sampling]\nbuffer_size = 0\ncone_deg = true\n[calibration]",
-         r"sampling\.cone_deg: expected a number, got True; sampling\.buffer_size: expected a positive value, got 0"),
+         r"sampling\.cone_deg: expected a number, got True; "
+         r"sampling\.buffer_size: expected a value from 1 to 1000000, got 0"),
         ("[calibration]", "[connection]\nrt_port = 5.5\n[calibration]", r"connection\.rt_port: expected an integer"),
         ("[robot]", "collision = 3\n[robot]", r"collision: expected a table"),
         ("range_mm = [65.0, 95.0]", "range_mm = [95.0, 65.0]", r"sensor\.range_mm: expected \[min, max\]"),

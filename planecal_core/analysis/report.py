@@ -7,7 +7,6 @@ computed (subset analysis, validation) are left out, not faked.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from datetime import UTC, datetime
 from pathlib import Path
@@ -17,6 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import InputError
+from ..files import atomic_write, dumps_json
 from ..model import ParameterKind
 from ..report_text import histogram_counts, parameter_rows, zero_rows
 from .identifiability import Identifiability, identifiability_of_result
@@ -228,14 +228,17 @@ def _validation_md(data: dict[str, Any]) -> list[str]:
 
 
 def write_report(result: CalibrationResult, path: str | Path, json_path: str | Path | None = None,
-                 **sections: Any) -> dict[str, Any]:
-    """Write the Markdown report, and its data as JSON when `json_path` is given.
+                 overwrite: bool = False, **sections: Any) -> dict[str, Any]:
+    """Write the Markdown report, and its data as JSON when `json_path` is given (`atomic_write`).
 
     Parameters
     ----------
     result : CalibrationResult
     path : str or Path
     json_path : str or Path, optional
+    overwrite : bool
+        Replace existing files; without it an existing one is an error,
+        raised before either file is written.
     **sections
         ``identifiability``, ``subsets``, ``holdout``, ``accuracy``, ``gauge``
         (see `report_data`).
@@ -248,10 +251,10 @@ def write_report(result: CalibrationResult, path: str | Path, json_path: str | P
     data = report_data(result, **sections)
     outputs = [(path, render_markdown(data) + "\n")]
     if json_path is not None:
-        outputs.append((json_path, json.dumps(data, indent=2) + "\n"))
+        outputs.append((json_path, dumps_json(data) + "\n"))
+    for target, _ in outputs:
+        if not overwrite and Path(target).exists():
+            raise InputError(f"{target}: file exists (overwrite it explicitly, or choose another name)")
     for target, text in outputs:
-        try:
-            Path(target).write_text(text, encoding="utf-8")
-        except OSError as exc:
-            raise InputError(f"{target}: cannot write report: {exc.strerror or exc}") from None
+        atomic_write(target, text, what="report", overwrite=overwrite)
     return data

@@ -17,7 +17,7 @@ from ..hal.rt_protocol import RT_PORT
 from ..sim import LaserEmulator, RtEmulator, SimCell, make_truth
 from ..truth import save_truth
 from ..workflows import open_profile, options
-from ._args import arg, seed
+from ._args import add_overwrite, arg, refuse_existing, seed
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -31,15 +31,17 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--reply-port", type=arg(options.rt_port), default=None,
                    help="answer to this port (the real RT system answers to 5556) instead of the sender's")
     p.add_argument("--truth", metavar="TRUTH.json", help="write the hidden truth here")
+    add_overwrite(p)
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Serve the devices until Ctrl-C or SIGTERM; the exit status."""
+    refuse_existing(args, args.truth)
     profile = open_profile(args.profile)
     truth = make_truth(profile, args.seed)
     if args.truth:
-        save_truth(truth, args.truth)
+        save_truth(truth, args.truth, overwrite=args.overwrite)
     cell = SimCell(profile, truth=truth, seed=args.seed)
     # It stands in for a real-time system: a starved emulator would look like a silent RT system.
     raise_priority()

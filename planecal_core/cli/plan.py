@@ -12,7 +12,7 @@ from ..analysis.planning import CRITERIA, compare_designs, plan_poses
 from ..samples import load_poses, save_poses
 from ..truth import CellTruth, check_truth, load_truth
 from ..workflows import open_profile, options
-from ._args import arg, joint_list, positive_int, seed
+from ._args import add_overwrite, arg, joint_list, positive_int, refuse_existing, seed
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -32,11 +32,13 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--repeats", type=positive_int, default=30, help="simulated calibrations for --compare")
     p.add_argument("--seed", type=seed, default=0, help="random seed of --compare (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_overwrite(p)
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Plan, and compare with random poses on the truth of ``--compare``; the exit status."""
+    refuse_existing(args, args.out)
     profile = open_profile(args.profile)
     candidates = load_poses(args.candidates, profile)
     for warning in candidates.warnings:
@@ -49,7 +51,8 @@ def run(args: argparse.Namespace) -> int:
     plan = plan_poses(profile, counts, planes, args.count, args.joints, args.criterion, noise=args.noise_mm * 1e-3)
     if args.out:
         save_poses(args.out, plan.counts, plan.planes,
-                   comments=[f"{args.count} poses planned ({args.criterion}) from {args.candidates}"])
+                   comments=[f"{args.count} poses planned ({args.criterion}) from {args.candidates}"],
+                   overwrite=args.overwrite)
     comparison = None
     if truth is not None:
         comparison = compare_designs(profile, truth, counts, planes, args.count, args.repeats,

@@ -13,9 +13,10 @@ from ..workflows import (
     build_report,
     open_profile,
     options,
+    report_json_path,
     write_report,
 )
-from ._args import arg, joint_list, seed
+from ._args import add_overwrite, arg, joint_list, refuse_existing, seed
 from .analyze import add_subset_options, subset_spec
 
 
@@ -37,16 +38,18 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--gauge-length", type=arg(options.gauge_length_mm), default=DEFAULT_GAUGE_LENGTH_MM,
                    metavar="MM", help=f"virtual gauge block length with --truth (default {DEFAULT_GAUGE_LENGTH_MM:g})")
     p.add_argument("--seed", type=seed, default=0, help="random seed (default 0)")
+    add_overwrite(p)
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Build the report, write both files; the exit status."""
+    refuse_existing(args, args.out, report_json_path(args.out, args.json))
     calibration = CalibrateRequest(open_profile(args.profile), args.samples, args.joints)
     report = build_report(ReportRequest(calibration, None if args.no_subsets else subset_spec(args), args.holdout,
                                         args.truth, args.gauge_length, args.seed))
     for warning in report.warnings:
         print(f"warning: {warning}", file=sys.stderr)
-    markdown, data = write_report(report, args.out, args.json)
+    markdown, data = write_report(report, args.out, args.json, overwrite=args.overwrite)
     print(f"report written to {markdown} and {data}")
     return 0

@@ -4,7 +4,10 @@
 does, puts the simulated robot at rest on each one and takes the same stable
 read without waiting, for fast tests and demos (``planecal simulate``). It
 lives with the simulator, not in `planecal_core.sampling`, so that sampling
-never depends on the simulated cell.
+never depends on the simulated cell. Nothing is taken from a real cell, so
+the sample file is written whole at the end (`planecal_core.files.atomic_write`):
+a failed run leaves no half file, and an existing file is replaced only
+when asked.
 """
 
 from __future__ import annotations
@@ -18,7 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..encoder import counts_from_joints
-from ..samples import SampleWriter
+from ..files import atomic_write
+from ..samples import format_row, header_line
 from ..sampling.laser_read import stable_read
 from ..sampling.planner import Plan, RobotPosition, calibration_joints, distance_bias_mm, plan_path
 from ..truth import CellTruth, save_truth
@@ -54,7 +58,8 @@ class SimulationResult:
 def simulate_samples(profile: Profile, count: int, out: str | Path, truth_path: str | Path | None = None,
                      seed: int = 0, fixed_distance_mm: float = 0.0, random_orientation: bool = True,
                      planes: list[int] | None = None, on_sample: Callable[[int, int], None] | None = None,
-                     poses: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None) -> SimulationResult:
+                     poses: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None,
+                     overwrite: bool = False) -> SimulationResult:
     """Sample a simulated cell from its calibration position, without timing.
 
     Parameters
@@ -74,10 +79,17 @@ def simulate_samples(profile: Profile, count: int, out: str | Path, truth_path: 
     poses : tuple (counts (n, 6), planes (n,)), optional
         Given poses to sample in order instead of random ones, as
         `plan_path`'s; those on `planes` are visited.
+    overwrite : bool
+        Replace an existing sample or truth file; without it either is an error.
 
     Returns
     -------
     SimulationResult
+
+    Raises
+    ------
+    InputError
+        A file that exists (without `overwrite`) or cannot be written.
     """
     truth = make_truth(profile, seed)
     start = np.rint(counts_from_joints(calibration_joints(profile), profile.zero, profile.gain, profile.coupling))
@@ -87,16 +99,18 @@ def simulate_samples(profile: Profile, count: int, out: str | Path, truth_path: 
     bias = distance_bias_mm(profile, cell.current_counts(), at_start.distance_mm)
     plan = plan_path(profile, RobotPosition(cell.reference, cell.delta), "samples" if poses is None else "poses", count,
                      fixed_distance_mm, random_orientation, planes, seed=seed, distance_bias_mm=bias, poses=poses)
-    if truth_path is not None:
-        save_truth(truth, truth_path)
+    is_csv = Path(out).suffix.lower() == ".csv"
+    lines = [header_line(is_csv), f"# simulated cell, seed {seed}\n"]
     good = bad = 0
-    with SampleWriter(out, comments=[f"simulated cell, seed {seed}"]) as writer:
-        for i, target in enumerate(plan.targets):
-            assert target.plane is not None  # a plan of samples or poses: a plane for every target
-            cell.place(target.counts)
-            result = stable_read(cell.laser_reading, 0.0, s.buffer_size, s.stable_spread_mm, s.max_out_of_range)
-            writer.append(cell.current_counts(), result.distance_mm, target.plane + 1)
-            good, bad = (good, bad + 1) if result.bad else (good + 1, bad)
-            if on_sample is not None:
-                on_sample(i + 1, len(plan))
+    for i, target in enumerate(plan.targets):
+        assert target.plane is not None  # a plan of samples or poses: a plane for every target
+        cell.place(target.counts)
+        result = stable_read(cell.laser_reading, 0.0, s.buffer_size, s.stable_spread_mm, s.max_out_of_range)
+        lines.append(format_row(cell.current_counts(), result.distance_mm, target.plane + 1, is_csv))
+        good, bad = (good, bad + 1) if result.bad else (good + 1, bad)
+        if on_sample is not None:
+            on_sample(i + 1, len(plan))
+    if truth_path is not None:
+        save_truth(truth, truth_path, overwrite=overwrite)
+    atomic_write(out, "".join(lines), what="sample file", overwrite=overwrite)
     return SimulationResult(good, bad, plan.rejected, plan.unreachable, truth, plan)

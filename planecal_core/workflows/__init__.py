@@ -47,7 +47,15 @@ from .calibrate import (
     outlier_threshold,
     save_calibrated_profile,
 )
-from .report import DEFAULT_GAUGE_LENGTH_MM, Report, ReportRequest, build_report, holdout_for, write_report
+from .report import (
+    DEFAULT_GAUGE_LENGTH_MM,
+    Report,
+    ReportRequest,
+    build_report,
+    holdout_for,
+    report_json_path,
+    write_report,
+)
 from .sampling import (
     MOTION,
     SAFETY,
@@ -120,6 +128,7 @@ __all__ = [
     "outlier_threshold",
     "plan_move",
     "plan_samples",
+    "report_json_path",
     "save_calibrated_profile",
     "simulated_truth",
     "skipped_poses",

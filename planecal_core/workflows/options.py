@@ -38,6 +38,10 @@ class OptionError(InputError):
 class Number(Generic[N]):
     """A parser of one number: `kind` of the text, accepted when finite and `test` holds.
 
+    The text is plain ASCII without ``_``: Python's ``int`` and ``float``
+    would also take ``1_000`` and other scripts' digits, which no one types
+    on purpose.
+
     Attributes
     ----------
     kind : type
@@ -59,12 +63,26 @@ class Number(Generic[N]):
         OptionError
         """
         try:
+            if not _plain(text):
+                raise ValueError(text)
             value = self.kind(text)
         except ValueError:
             raise OptionError(f"expected {self.expected}, got {text!r}") from None
         if not math.isfinite(value) or not self.test(value):
             raise OptionError(f"expected {self.expected}, got {text!r}")
         return value
+
+
+def _plain(text: str) -> bool:
+    """Text a number may be written in: ASCII, no ``_`` digit separators."""
+    return text.isascii() and "_" not in text
+
+
+def _integers(text: str) -> tuple[int, ...]:
+    """``2,3,4`` as integers; ValueError for anything else (other scripts' digits, ``_`` included)."""
+    if not _plain(text):
+        raise ValueError(text)
+    return tuple(int(t) for t in text.split(","))
 
 
 positive_int = Number(int, "a positive integer", lambda v: v > 0)
@@ -89,7 +107,7 @@ gauge_length_mm = Number(float, "a length in mm between 0 and 2000", lambda v: 0
 noise_mm = Number(float, "a reading noise in mm between 0 and 10", lambda v: 0 < v < 10)
 rt_port = Number(int, "a port from 1 to 65535", lambda v: 0 < v < 65536)
 local_port = Number(int, "a port from 0 (any free one) to 65535", lambda v: 0 <= v < 65536)
-baud = positive_int
+baud = Number(int, "a baud rate from 1 to 10000000", lambda v: 0 < v <= 10_000_000)
 
 
 def joint_list(text: str) -> tuple[int, ...]:
@@ -100,7 +118,7 @@ def joint_list(text: str) -> tuple[int, ...]:
     OptionError
     """
     try:
-        joints = tuple(int(t) for t in text.split(","))
+        joints = _integers(text)
     except ValueError:
         raise OptionError(f"expected joint numbers like 2,3,4,5, got {text!r}") from None
     if not joints or any(j < 1 or j > 6 for j in joints) or len(set(joints)) != len(joints):
@@ -118,7 +136,7 @@ def subset_sizes(text: str) -> tuple[int, ...] | None:
     if text.strip().lower() == AUTO:
         return None
     try:
-        sizes = tuple(int(t) for t in text.split(","))
+        sizes = _integers(text)
     except ValueError:
         raise OptionError(f"expected subset sizes like 30,50,100,150, got {text!r}") from None
     if not sizes or any(s < 1 for s in sizes):

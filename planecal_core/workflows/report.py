@@ -188,8 +188,14 @@ def build_report(request: ReportRequest, calibrated: CalibrationOutcome | None =
                   tuple(warnings))
 
 
-def write_report(report: Report, path: str | Path, json_path: str | Path | None = None) -> tuple[Path, Path]:
-    """Write the Markdown report and its JSON twin.
+def report_json_path(path: str | Path, json_path: str | Path | None = None) -> Path:
+    """Where the JSON twin of the Markdown report `path` goes: `json_path`, or `path` with the suffix ``.json``."""
+    return Path(path).with_suffix(".json") if json_path is None else Path(json_path)
+
+
+def write_report(report: Report, path: str | Path, json_path: str | Path | None = None,
+                 overwrite: bool = False) -> tuple[Path, Path]:
+    """Write the Markdown report and its JSON twin, each whole (`planecal_core.files.atomic_write`).
 
     Parameters
     ----------
@@ -197,7 +203,10 @@ def write_report(report: Report, path: str | Path, json_path: str | Path | None 
     path : str or Path
         The Markdown file.
     json_path : str or Path, optional
-        Default: `path` with the suffix ``.json``.
+        Default: `path` with the suffix ``.json`` (`report_json_path`).
+    overwrite : bool
+        Replace existing files; without it an existing one is an error and
+        neither file is written.
 
     Returns
     -------
@@ -207,12 +216,14 @@ def write_report(report: Report, path: str | Path, json_path: str | Path | None 
     Raises
     ------
     InputError
-        A file that cannot be written.
+        A file that exists (without `overwrite`) or cannot be written.
     """
     path = Path(path)
-    json_path = path.with_suffix(".json") if json_path is None else Path(json_path)
-    write_report_files(report.calibration.result, path, json_path=json_path, **report.sections())
+    json_path = report_json_path(path, json_path)
+    write_report_files(report.calibration.result, path, json_path=json_path, overwrite=overwrite,
+                       **report.sections())
     return path, json_path
 
 
-__all__ = ["DEFAULT_GAUGE_LENGTH_MM", "Report", "ReportRequest", "build_report", "holdout_for", "write_report"]
+__all__ = ["DEFAULT_GAUGE_LENGTH_MM", "Report", "ReportRequest", "build_report", "holdout_for", "report_json_path",
+           "write_report"]
