@@ -428,13 +428,20 @@ def nesting_too_deep(text: str, limit: int = MAX_NESTING) -> tuple[int, str] | N
     (int, str) or None
         The line (1-based) and the key of the value that nests too deep.
     """
-    depth, line, name = 0, 1, ""
+    depth, line, name, table = 0, 1, "", ""
     i, n = 0, len(text)
     line_start = 0
     while i < n:
         c = text[i]
         if c == "\n":
             line, line_start = line + 1, i + 1
+        elif c == "[" and depth == 0 and not text[line_start:i].strip():
+            # A table header, [name] or [[name]]: the keys below it are its.
+            end = text.find("\n", i)
+            end = n if end < 0 else end
+            table = text[i:end].split("#")[0].strip().strip("[]").strip()
+            i = end
+            continue
         elif c == "#":
             end = text.find("\n", i)
             i = n if end < 0 else end
@@ -451,7 +458,8 @@ def nesting_too_deep(text: str, limit: int = MAX_NESTING) -> tuple[int, str] | N
             continue
         elif c in "[{":
             if depth == 0:
-                name = text[line_start:i].split("=")[0].strip() or "(table header)"
+                key_name = text[line_start:i].split("=")[0].strip()
+                name = f"{table}.{key_name}" if table else key_name
             depth += 1
             if depth > limit:
                 return line, name
