@@ -405,11 +405,12 @@ def load_profile(path: str | Path) -> Profile:
         raise InputError(f"{path}: cannot read profile: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
         raise InputError(f"{path}: not a text file") from None
-    # tomllib recurses once per level: arrays nested a thousand deep exhaust the stack.
-    deep = nesting_too_deep(text)
-    if deep is not None:
-        line, name = deep
-        raise InputError(one_line(f"{path}:{line}: {name}: arrays or tables nested more than {MAX_NESTING} deep"))
+    # tomllib recurses once per level (arrays nested a thousand deep exhaust the stack) and
+    # reads every table before the schema can refuse twenty thousand of them: both are found first.
+    shape = too_large(text)
+    if shape is not None:
+        line, name, problem = shape
+        raise InputError(one_line(f"{path}:{line}: {name}: {problem}"))
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -417,17 +418,19 @@ def load_profile(path: str | Path) -> Profile:
     return replace(profile_from_dict(data, str(path)), path=path)
 
 
-def nesting_too_deep(text: str, limit: int = MAX_NESTING) -> tuple[int, str] | None:
-    """Where a TOML text's arrays or inline tables first nest more than `limit` deep.
+def too_large(text: str, depth_limit: int = MAX_NESTING, table_limit: int = MAX_PLANES) -> tuple[int, str, str] | None:
+    """Where a TOML text first nests arrays or inline tables more than `depth_limit` deep, or
+    repeats an array of tables (``[[plane]]``) more than `table_limit` times.
 
     A scan of the brackets outside strings and comments, cheap and without
-    recursion, so that a deep document is named before the parser is given it.
+    recursion, so that such a document is named before the parser is given it.
 
     Returns
     -------
-    (int, str) or None
-        The line (1-based) and the key of the value that nests too deep.
+    (int, str, str) or None
+        The line (1-based), the key and the problem.
     """
+    tables: dict[str, int] = {}
     depth, line, name, table = 0, 1, "", ""
     i, n = 0, len(text)
     line_start = 0
@@ -439,7 +442,12 @@ def nesting_too_deep(text: str, limit: int = MAX_NESTING) -> tuple[int, str] | N
             # A table header, [name] or [[name]]: the keys below it are its.
             end = text.find("\n", i)
             end = n if end < 0 else end
-            table = text[i:end].split("#")[0].strip().strip("[]").strip()
+            header = text[i:end].split("#")[0].strip()
+            table = header.strip("[]").strip()
+            if header.startswith("[["):
+                tables[table] = tables.get(table, 0) + 1
+                if tables[table] > table_limit:
+                    return line, table, f"expected at most {table_limit} [[{table}]] tables"
             i = end
             continue
         elif c == "#":
@@ -461,8 +469,8 @@ def nesting_too_deep(text: str, limit: int = MAX_NESTING) -> tuple[int, str] | N
                 key_name = text[line_start:i].split("=")[0].strip()
                 name = f"{table}.{key_name}" if table else key_name
             depth += 1
-            if depth > limit:
-                return line, name
+            if depth > depth_limit:
+                return line, name, f"arrays or tables nested more than {depth_limit} deep"
         elif c in "]}" and depth:
             depth -= 1
         i += 1

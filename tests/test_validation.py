@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import time
+import tomllib
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ import pytest
 from planecal_core import files, load_profile, load_truth, save_poses
 from planecal_core.cli import main
 from planecal_core.errors import InputError
-from planecal_core.profile import MAX_NESTING, MAX_PLANES
+from planecal_core.profile import MAX_NESTING, MAX_PLANES, profile_from_dict
 from planecal_core.schema import Range
 from planecal_core.sim import make_truth
 from planecal_core.truth import save_truth
@@ -124,11 +125,17 @@ def test_arrays_nested_1500_deep_are_named_by_line_and_key(tmp_path, capsys):
 def test_20000_plane_tables_are_refused_before_any_is_read(tmp_path):
     plane = TEXT[TEXT.index("[[plane]]"):TEXT.index("[calibration]")]
     path = profile_file(tmp_path, plane, plane * 20_000)
+    line = TEXT.index("[[plane]]")
+    line = TEXT[:line].count("\n") + 1 + MAX_PLANES * plane.count("\n")
     start = time.perf_counter()
-    refused(path, rf"plane: expected at most {MAX_PLANES} tables, got 20000")
-    assert time.perf_counter() - start < 5.0
-    # 100 are fine.
+    refused(path, rf"p\.toml:{line}: plane: expected at most {MAX_PLANES} \[\[plane\]\] tables$")
+    assert time.perf_counter() - start < 1.0
+    # 100 are fine; 101 given another way (one inline array) are refused by the schema.
     assert len(load_profile(profile_file(tmp_path, plane, plane * MAX_PLANES, "hundred.toml")).planes) == MAX_PLANES
+    document = tomllib.loads(TEXT)
+    document["plane"] *= MAX_PLANES + 1
+    with pytest.raises(InputError, match=rf"^doc: plane: expected at most {MAX_PLANES} tables, got {MAX_PLANES + 1}$"):
+        profile_from_dict(document, "doc")
 
 
 def test_a_key_with_a_newline_and_many_problems_still_make_one_line(tmp_path):

@@ -9,6 +9,7 @@ import sys
 import numpy as np
 
 from ..analysis.planning import CRITERIA, compare_designs, plan_poses
+from ..errors import InputError
 from ..samples import load_poses, save_poses
 from ..truth import CellTruth, check_truth, load_truth
 from ..workflows import open_profile, options
@@ -48,7 +49,11 @@ def run(args: argparse.Namespace) -> int:
     if args.compare:
         truth = load_truth(args.compare)
         check_truth(truth, profile, args.compare)
-    plan = plan_poses(profile, counts, planes, args.count, args.joints, args.criterion, noise=args.noise_mm * 1e-3)
+    try:
+        plan = plan_poses(profile, counts, planes, args.count, args.joints, args.criterion, noise=args.noise_mm * 1e-3)
+    except InputError as exc:
+        # The criterion is one of the choices: what the plan refuses is the number of poses.
+        raise InputError(f"--count {args.count}: {exc}") from None
     if args.out:
         save_poses(args.out, plan.counts, plan.planes,
                    comments=[f"{args.count} poses planned ({args.criterion}) from {args.candidates}"],
