@@ -9,6 +9,12 @@ for every section and a section or key that no field names is an error.
 Files hold metres and radians except where a key's name says otherwise
 (``joint_limits_deg``, ``range_mm``); the model holds metres and radians
 (``profile.robot.joint_limits``, ``profile.sensor.range``).
+
+Every number is finite and within its key's declared range (ports, counts,
+positive sizes and sigmas); the coupling is judged by its condition number.
+A file with more than `MAX_PLANES` ``[[plane]]`` tables or with values
+nested more than `MAX_NESTING` deep is refused, by line and key, before
+the TOML parser reads it (`too_large`).
 """
 
 from __future__ import annotations

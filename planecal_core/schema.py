@@ -7,9 +7,15 @@ how the document's value becomes the model's (degrees to radians, mm to m, a
 normal to a unit normal). `parse_record` builds a record from a parsed
 document (TOML or JSON) and collects every problem with its key path;
 `record_table` writes the record back as the document `parse_record` reads.
-The profile (`planecal_core.profile`), its plates (`planecal_core.plane.Plate`)
-and the cell truth (`planecal_core.truth`) are records, so each of their
-keys is listed once, in the field that holds it.
+The profile (`planecal_core.profile`), its plate tables
+(`planecal_core.profile.PlateTable`, which become the model's plain
+`planecal_core.plane.Plate`) and the cell truth (`planecal_core.truth`) are
+records, so each of their keys is listed once, in the field that holds it.
+
+Every number a document gives must be finite, and pass its key's check:
+most are a `Range` (``check=Range(1, 65535)``), so the bounds of each key
+are declared with it and named by the message
+(``connection.rt_port: expected a value from 1 to 65535, got 99999``).
 """
 
 from __future__ import annotations
