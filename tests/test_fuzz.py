@@ -2,9 +2,10 @@
 
 Each class of input is fed to the loader or to ``planecal`` in this process
 (`planecal_core.cli.main`): random bytes and text as a profile, the shipped
-profiles with keys set to random values of random types (NaN, infinity,
-huge integers, nested arrays, tables), nesting thousands deep, thousands of
-``[[plane]]`` tables, and random text for every option of every command.
+profiles (and truth files) with keys set to random values of random types
+(NaN, infinity, huge integers, nested arrays, tables), nesting thousands
+deep, thousands of ``[[plane]]`` tables, and random text for every option
+of every command.
 Each must end in success or in one line on stderr naming the file, key or
 option, with exit status 2 (or 1 for a fit or a plan that cannot be made
 from valid input); an exception out of `main` is a traceback, a failure.
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import json
 import string
 import tomllib
 from collections import Counter
@@ -30,10 +32,11 @@ import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from planecal_core import load_profile
+from planecal_core import load_profile, load_truth
 from planecal_core.cli import build_parser, main
 from planecal_core.errors import InputError
-from tests.support.paths import EXAMPLE_SAMPLES, MC70, MC70_3PLANES, UR5
+from planecal_core.sim import make_truth
+from tests.support.paths import EXAMPLE_SAMPLES, EXAMPLE_TRUTH, MC70, MC70_3PLANES, UR5
 
 #: Inputs tried, by class, and how each ended: (class, end) -> count.
 TRIED: Counter[tuple[str, str]] = Counter()
@@ -120,15 +123,14 @@ def paths_of(value: Any, prefix: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
 
 
 PATHS = {name: paths_of(doc) for name, doc in DOCUMENTS.items()}
+TRUTHS = {"example": json.loads(EXAMPLE_TRUTH.read_text()),
+          "written": make_truth(load_profile(MC70_3PLANES), seed=3).to_dict()}
 
 
-@st.composite
-def mutated_documents(draw: st.DrawFn) -> dict[str, Any]:
-    """A shipped profile with one or two keys set to random values, removed, nested or added."""
-    name = draw(st.sampled_from(sorted(DOCUMENTS)))
-    doc = copy.deepcopy(DOCUMENTS[name])
+def mutate(draw: st.DrawFn, doc: Any, paths: list[tuple[Any, ...]]) -> None:
+    """Set one or two keys of `doc` to random values, remove, nest, scale them or add unknown ones, in place."""
     for _ in range(draw(st.integers(1, 2))):
-        path = draw(st.sampled_from(PATHS[name]))
+        path = draw(st.sampled_from(paths))
         parent: Any = doc
         try:
             for part in path[:-1]:
@@ -152,8 +154,25 @@ def mutated_documents(draw: st.DrawFn) -> dict[str, Any]:
             parent[path[-1]] = old
         elif action == "unknown" and isinstance(parent, dict):
             parent[draw(st.text(max_size=8))] = draw(VALUES)
+
+
+@st.composite
+def mutated_documents(draw: st.DrawFn) -> dict[str, Any]:
+    """A shipped profile with one or two keys mutated (`mutate`), and its plates repeated or not."""
+    name = draw(st.sampled_from(sorted(DOCUMENTS)))
+    doc = copy.deepcopy(DOCUMENTS[name])
+    mutate(draw, doc, PATHS[name])
     if draw(st.booleans()) and "plane" in doc:
         doc["plane"] = doc["plane"] * draw(st.sampled_from([0, 2, 3, 101]))
+    return doc
+
+
+@st.composite
+def mutated_truths(draw: st.DrawFn) -> dict[str, Any]:
+    """A truth document, of the written form or the example's older one, with one or two keys mutated."""
+    name = draw(st.sampled_from(sorted(TRUTHS)))
+    doc = copy.deepcopy(TRUTHS[name])
+    mutate(draw, doc, paths_of(doc))
     return doc
 
 
@@ -230,6 +249,21 @@ def test_many_plane_tables(folder, copies):
     path = folder / "planes.toml"
     path.write_text(text.replace(plane, plane * copies), encoding="utf-8")
     loads_or_names_the_file(path, "0 to 20,000 [[plane]] tables")
+
+
+@fuzz(150)
+@given(mutated_truths())
+def test_truth_files_with_keys_set_to_random_values(folder, doc):
+    path = folder / "truth.json"
+    path.write_text(json.dumps(doc), encoding="utf-8")
+    try:
+        load_truth(path)
+    except InputError as exc:
+        message = str(exc)
+        assert message.startswith(str(path)) and "\n" not in message, message
+        TRIED["truth files with random key values", "refused"] += 1
+    else:
+        TRIED["truth files with random key values", "accepted"] += 1
 
 
 # --- the commands, with mutated profiles -------------------------------------------
