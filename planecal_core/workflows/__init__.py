@@ -48,7 +48,15 @@ from .calibrate import (
     save_calibrated_profile,
 )
 from .compensate import CompensateRequest, Compensation, compensate_file, write_corrected
-from .report import DEFAULT_GAUGE_LENGTH_MM, Report, ReportRequest, build_report, holdout_for, write_report
+from .report import (
+    DEFAULT_GAUGE_LENGTH_MM,
+    Report,
+    ReportRequest,
+    build_report,
+    holdout_for,
+    report_json_path,
+    write_report,
+)
 from .sampling import (
     MOTION,
     SAFETY,
@@ -124,6 +132,7 @@ __all__ = [
     "outlier_threshold",
     "plan_move",
     "plan_samples",
+    "report_json_path",
     "save_calibrated_profile",
     "simulated_truth",
     "skipped_poses",
