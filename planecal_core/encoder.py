@@ -10,6 +10,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+#: The range of an encoder count: the controller's registers are 32-bit signed (seed Table 4's hex).
+COUNT_MIN = -(2**31)
+COUNT_MAX = 2**31 - 1
+
 
 def joints_from_counts(counts: ArrayLike, zero: NDArray[np.float64], gain: NDArray[np.float64],
                        coupling: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -11,6 +11,18 @@ Two formats:
 starting with ``#`` are comments. ``Dm = 0`` is a bad read (out of range).
 Distances are converted to metres on loading.
 
+Fields are strict: a count is a plain ASCII integer (``-`` the only sign, no
+``_``, no other script's digits) within the encoder's 32-bit signed range, a
+distance a finite ASCII decimal (an exponent allowed, ``nan``, ``inf`` and
+what overflows to them refused), a plane a positive ASCII integer. The first
+field that is not is an `InputError` naming the file, the line and the
+column. A UTF-8 byte-order mark at the start of a file is skipped.
+
+Files are read in blocks of `BLOCK_BYTES`: each block of plain data lines
+(the form the sampling run writes) is checked and converted by numpy as a
+whole, any other block line by line, with the same result. Memory is that of
+the arrays, whatever the size of the file.
+
 Pose files (`load_poses`, `save_poses`) list poses to sample, without
 readings: the header ``q1 q2 q3 q4 q5 q6 plane``, the same separators and
 comments (``planecal plan --out``, ``planecal sample --poses``).
@@ -21,15 +33,17 @@ from __future__ import annotations
 import csv
 import io
 import os
-from collections.abc import Iterable, Sequence
+import re
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
+from enum import Enum
 from pathlib import Path
 from typing import TYPE_CHECKING, Self, SupportsInt
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .encoder import joints_from_counts
+from .encoder import COUNT_MAX, COUNT_MIN, joints_from_counts
 from .errors import InputError
 
 if TYPE_CHECKING:
@@ -41,6 +55,12 @@ COLUMNS = ("q1", "q2", "q3", "q4", "q5", "q6", "Dm")
 POSE_COLUMNS = ("q1", "q2", "q3", "q4", "q5", "q6", "plane")
 #: Readings beyond a joint limit by more than this are typos, not poses (rad).
 LIMIT_MARGIN = np.radians(5.0)
+#: Bytes read and converted at a time (whole lines; a longer line is read whole).
+BLOCK_BYTES = 1 << 22
+#: The largest plane number of a file read without a profile.
+PLANE_MAX = COUNT_MAX
+#: Characters of a field quoted in an error message; a longer field is cut.
+SHOWN_CHARS = 40
 
 
 @dataclass
@@ -61,6 +81,11 @@ class SampleSet:
         Data rows with ``Dm = 0``.
     warnings : list of str
         Rows excluded, each naming its file and line.
+    path : Path or None
+    lines : ndarray, shape (n_samples,), int
+        1-based line of each sample in the file, for messages that name it
+        (`where`). Samples made in memory without it get ``rows + 1``: the
+        lines of a file with a one-line header and no comments.
     """
 
     counts: NDArray[np.int64]
@@ -70,6 +95,13 @@ class SampleSet:
     bad_read_rows: list[int] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     path: Path | None = None
+    lines: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+
+    def __post_init__(self) -> None:
+        if len(self.lines) != len(self.rows):
+            if len(self.lines):
+                raise ValueError(f"{len(self.lines)} line numbers for {len(self.rows)} samples")
+            self.lines = np.asarray(self.rows, dtype=np.intp) + 1
 
     def __len__(self) -> int:
         return len(self.distances)
@@ -79,11 +111,15 @@ class SampleSet:
         """Number of bad reads (``Dm = 0``) in the file."""
         return len(self.bad_read_rows)
 
+    def where(self, i: int) -> str:
+        """``file:line`` of sample `i` (0-based)."""
+        return f"{self.path}:{self.lines[i]}"
+
     def subset(self, index: NDArray[np.intp] | NDArray[np.bool_]) -> SampleSet:
         """The samples at `index` (an integer array or boolean mask)."""
         return SampleSet(
             self.counts[index], self.distances[index], self.planes[index], self.rows[index],
-            list(self.bad_read_rows), list(self.warnings), self.path,
+            list(self.bad_read_rows), list(self.warnings), self.path, self.lines[index],
         )
 
 
@@ -93,48 +129,465 @@ def _split(line: str, is_csv: bool) -> list[str]:
     return line.split()
 
 
-def _parse_header(fields: Sequence[str], where: str) -> bool:
-    names = [f.strip() for f in fields]
-    lowered = [n.lower() for n in names]
-    expected = [c.lower() for c in COLUMNS]
-    if lowered[:7] != expected or len(names) > 8 or (len(names) == 8 and lowered[7] != "plane"):
-        raise InputError(f"{where}: expected the header 'q1 q2 q3 q4 q5 q6 Dm [plane]', got {' '.join(names)!r}")
-    return len(names) == 8
+class _Field(Enum):
+    """What a column of a sample or pose file holds."""
+
+    COUNT = "count"
+    DISTANCE = "distance"
+    PLANE = "plane"
 
 
-def _read_text(path: Path, what: str) -> str:
+_COUNT_FIELDS = (_Field.COUNT,) * 6
+#: ASCII whitespace: what the text format splits fields on and what is stripped around a line or a CSV field.
+_BLANKS = " \t\n\r\f\v"
+_BLANK_RUN = re.compile(r"[ \t\n\r\f\v]+")
+# [0-9], not \d: \d matches every script's digits, and int() and float() accept them.
+_COUNT_TEXT = re.compile(r"-?[0-9]+")
+_PLANE_TEXT = re.compile(r"[0-9]+")
+_DISTANCE_TEXT = re.compile(r"[-+]?(?:[0-9]+(?:[.,][0-9]*)?|[.,][0-9]+)(?:[eE][-+]?[0-9]+)?")
+_DISTANCE_CSV = re.compile(r"[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?")
+#: Digits of an integer field beyond which it is out of range, whatever it says (int() of more is slow).
+_MAX_DIGITS = 24
+_UTF8_BOM = b"\xef\xbb\xbf"
+
+
+def _shown(text: str) -> str:
+    """`text` quoted for a one-line message, cut to `SHOWN_CHARS`."""
+    return repr(text) if len(text) <= SHOWN_CHARS else repr(text[:SHOWN_CHARS]) + "..."
+
+
+def _parse_count(text: str, where: str, col: int) -> int:
+    name = f"column {col + 1} (q{col + 1})"
+    if not _COUNT_TEXT.fullmatch(text):
+        raise InputError(f"{where}: {name}: expected an integer encoder count, got {_shown(text)}")
+    value = int(text) if len(text) <= _MAX_DIGITS else None
+    if value is None or not COUNT_MIN <= value <= COUNT_MAX:
+        raise InputError(f"{where}: {name}: encoder count {_shown(text)} is outside the encoder's 32-bit range "
+                         f"{COUNT_MIN} to {COUNT_MAX}")
+    return value
+
+
+def _parse_plane(text: str, where: str, col: int, n_planes: int | None) -> int:
+    """1-based plane number of a field, checked against `n_planes` (None: `PLANE_MAX`)."""
+    limit = PLANE_MAX if n_planes is None else n_planes
+    plane = int(text) if _PLANE_TEXT.fullmatch(text) and len(text) <= _MAX_DIGITS else 0
+    if not 1 <= plane <= limit:
+        raise InputError(f"{where}: column {col + 1} (plane): expected a plane number 1 to {limit}, got {_shown(text)}")
+    return plane
+
+
+def _parse_distance(text: str, where: str, col: int, is_csv: bool) -> float:
+    """Distance of a field, mm."""
+    name = f"column {col + 1} (Dm)"
+    if not (_DISTANCE_CSV if is_csv else _DISTANCE_TEXT).fullmatch(text):
+        raise InputError(f"{where}: {name}: expected a distance in mm >= 0, got {_shown(text)}")
+    dm = float(text if is_csv else text.replace(",", "."))
+    if not np.isfinite(dm):
+        raise InputError(f"{where}: {name}: expected a finite distance in mm, got {_shown(text)}")
+    if dm < 0:
+        raise InputError(f"{where}: {name}: expected a distance in mm >= 0, got {_shown(text)}")
+    return dm
+
+
+@dataclass
+class _Rows:
+    """Data rows of one block: counts, distances (mm, NaN in a pose file), 1-based planes, rows, lines."""
+
+    counts: NDArray[np.int64]
+    distances: NDArray[np.float64]
+    planes: NDArray[np.intp]
+    rows: NDArray[np.intp]
+    lines: NDArray[np.intp]
+
+    @classmethod
+    def concatenate(cls, parts: list[_Rows]) -> _Rows:
+        if not parts:
+            return cls(np.zeros((0, 6), dtype=np.int64), np.zeros(0), *(np.zeros(0, dtype=np.intp),) * 3)
+        return cls(*(np.concatenate([getattr(p, name) for p in parts]) for name in
+                     ("counts", "distances", "planes", "rows", "lines")))
+
+
+def _line_blocks(read: Callable[[int], bytes]) -> Iterator[bytes]:
+    """Blocks of whole lines of a byte stream (the last may lack its newline), a leading BOM dropped."""
+    buffer = read(BLOCK_BYTES)
+    if buffer.startswith(_UTF8_BOM):
+        buffer = buffer[len(_UTF8_BOM) :]
+    while buffer:
+        more = read(BLOCK_BYTES)
+        if not more:
+            yield buffer
+            return
+        cut = buffer.rfind(b"\n") + 1
+        if cut == 0:
+            buffer += more
+            continue
+        yield buffer[:cut]
+        buffer = buffer[cut:] + more
+
+
+class _TableReader:
+    """Reads the header and the data rows of a sample file or, with `poses`, of a pose file too.
+
+    Parameters
+    ----------
+    path : Path
+        Named in messages; ``.csv`` selects the CSV format.
+    what : str
+        ``"sample file"`` or ``"pose file"``, for messages.
+    n_planes : int or None
+        Plane numbers above it are refused (None: `PLANE_MAX`).
+    poses : bool
+        Accept a pose file's header as well as a sample file's.
+    """
+
+    def __init__(self, path: Path, what: str, n_planes: int | None, poses: bool) -> None:
+        self.path = path
+        self.what = what
+        self.is_csv = path.suffix.lower() == ".csv"
+        self.n_planes = n_planes
+        self.accept_poses = poses
+        #: The columns, once the header is read.
+        self.fields: tuple[_Field, ...] | None = None
+        self.is_pose_file = False
+        self.has_plane = False
+        self.bad_read_rows: list[int] = []
+        self._data_row = 0
+        self._ready = False
+        self._parts: list[_Rows] = []
+        # Bytes a plain data block may hold, and their classes.
+        self._allowed = b"0123456789-.\r\n" + (b"," if self.is_csv else b", \t")
+        self._classes = _byte_classes(self.is_csv)
+
+    def read(self, blocks: Iterable[bytes]) -> _Rows:
+        """Parse every block; the data rows, bad reads left out (in `bad_read_rows`)."""
+        line = 1
+        for block in blocks:
+            self._block(block, line)
+            line += block.count(b"\n")
+        if self.fields is None:
+            expected = "'q1 q2 q3 q4 q5 q6 plane'" if self.accept_poses else "'q1 q2 q3 q4 q5 q6 Dm [plane]'"
+            raise InputError(f"{self.path}: no header line {expected} found")
+        return _Rows.concatenate(self._parts)
+
+    # -- blocks --------------------------------------------------------------------------------------------
+
+    def _block(self, block: bytes, first_line: int) -> None:
+        start = 0
+        line = first_line
+        # Line by line up to the header and the first data row after it.
+        while not self._ready and start < len(block):
+            end = block.find(b"\n", start) + 1 or len(block)
+            self._slow(block[start:end], line)
+            start, line = end, line + 1
+        if start == len(block):
+            return
+        rest = block[start:] if start else block
+        if not self._fast(rest, line):
+            self._slow(rest, line)
+
+    def _slow(self, block: bytes, first_line: int) -> None:
+        """Parse a block line by line: every field checked on its own, the first bad one raised."""
+        try:
+            text = block.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            line = first_line + block.count(b"\n", 0, exc.start)
+            raise InputError(f"{self.path}:{line}: not a text {self.what} (invalid UTF-8)") from None
+        counts: list[list[int]] = []
+        distances: list[float] = []
+        planes: list[int] = []
+        rows: list[int] = []
+        lines: list[int] = []
+        for lineno, line_text in enumerate(text.split("\n"), start=first_line):
+            stripped = line_text.strip(_BLANKS)
+            if not stripped or stripped.startswith("#"):
+                continue
+            where = f"{self.path}:{lineno}"
+            fields = self._fields_of(stripped, where)
+            if self.fields is None:
+                self._header(fields, where)
+                continue
+            self._ready = True
+            self._data_row += 1
+            row_counts, dm, plane = self._row(fields, where)
+            if dm == 0.0:
+                self.bad_read_rows.append(self._data_row)
+                continue
+            counts.append(row_counts)
+            distances.append(dm)
+            planes.append(plane)
+            rows.append(self._data_row)
+            lines.append(lineno)
+        if rows:
+            self._parts.append(_Rows(np.array(counts, dtype=np.int64).reshape(-1, 6), np.array(distances, dtype=float),
+                                     np.array(planes, dtype=np.intp), np.array(rows, dtype=np.intp),
+                                     np.array(lines, dtype=np.intp)))
+
+    def _fields_of(self, stripped: str, where: str) -> list[str]:
+        if not self.is_csv:
+            return _BLANK_RUN.split(stripped)
+        try:
+            return [f.strip(_BLANKS) for f in next(csv.reader([stripped]))]
+        except csv.Error as exc:
+            raise InputError(f"{where}: not a CSV row: {exc}") from None
+
+    def _header(self, fields: list[str], where: str) -> None:
+        lowered = [f.lower() for f in fields]
+        sample_columns = [c.lower() for c in COLUMNS]
+        if lowered[:7] == sample_columns and (len(fields) == 7 or (len(fields) == 8 and lowered[7] == "plane")):
+            self.has_plane = len(fields) == 8
+            self.fields = _COUNT_FIELDS + (_Field.DISTANCE,) + ((_Field.PLANE,) if self.has_plane else ())
+            return
+        if self.accept_poses and lowered == list(POSE_COLUMNS):
+            self.is_pose_file = self.has_plane = True
+            self.fields = _COUNT_FIELDS + (_Field.PLANE,)
+            return
+        got = _shown(" ".join(fields))
+        if self.accept_poses:
+            raise InputError(f"{where}: expected the header 'q1 q2 q3 q4 q5 q6 plane' (a pose file) or "
+                             f"'q1 q2 q3 q4 q5 q6 Dm [plane]' (a sample file), got {got}")
+        raise InputError(f"{where}: expected the header 'q1 q2 q3 q4 q5 q6 Dm [plane]', got {got}")
+
+    def _row(self, fields: list[str], where: str) -> tuple[list[int], float, int]:
+        """Counts, distance (mm; NaN in a pose file) and 1-based plane of one data row."""
+        assert self.fields is not None
+        if len(fields) != len(self.fields):
+            detail = " (q1 .. q6 plane)" if self.is_pose_file else ""
+            raise InputError(f"{where}: expected {len(self.fields)} fields{detail}, got {len(fields)}")
+        counts = [_parse_count(fields[col], where, col) for col in range(6)]
+        if self.is_pose_file:
+            return counts, float("nan"), _parse_plane(fields[6], where, 6, self.n_planes)
+        dm = _parse_distance(fields[6], where, 6, self.is_csv)
+        plane = _parse_plane(fields[7], where, 7, self.n_planes) if self.has_plane else 1
+        return counts, dm, plane
+
+    def _fast(self, block: bytes, first_line: int) -> bool:
+        """Parse a block of plain data lines with numpy; False (nothing kept) for any other block.
+
+        Plain: ASCII digits, ``-`` and the decimal mark in fields separated as
+        the format says, every line with the header's number of fields. What
+        it accepts `_slow` accepts with the same values: integers of up to 10
+        digits and mantissas of up to 15 are exact in int64 and float64, and a
+        distance ``M / 10**k`` of two exact doubles is the correctly rounded
+        value `float` gives.
+        """
+        assert self.fields is not None
+        if not block.endswith(b"\n"):
+            block += b"\n"
+        if block.translate(None, self._allowed):
+            return False
+        a = np.frombuffer(block, dtype=np.uint8)
+        newlines = np.flatnonzero(a == 10)
+        returns = np.flatnonzero(a == 13)
+        if len(returns) and not np.all(a[returns + 1] == 10):
+            return False
+        width = int(newlines[0]) + 1
+        if len(a) == width * len(newlines) and np.all(np.diff(newlines) == width):
+            # Every line as long as the first: the usual machine-written file. When each byte is of the same
+            # class (digit, sign, mark, separator) as the first line's, checking that line checks them all.
+            table = a.reshape(len(newlines), width)
+            classes = self._classes[table]
+            if np.array_equal(classes, np.broadcast_to(classes[0], classes.shape)):
+                fields = self._fields_in(a[:width], newlines[:1])
+                if fields is None:
+                    return False
+                integers, distances = _values_of_layout(table, *fields, None if self.is_pose_file else 6)
+                return self._keep(integers, distances, first_line)
+        fields = self._fields_in(a, newlines)
+        if fields is None:
+            return False
+        starts, ends, signed, frac_digits = fields
+        n_cols = len(self.fields)
+        integer_cols = [c for c, f in enumerate(self.fields) if f is not _Field.DISTANCE]
+        at = (np.arange(len(newlines))[:, None] * n_cols + integer_cols).ravel()
+        integers = _digit_values(a, starts[at], ends[at], 11)
+        integers[signed[at]] *= -1
+        distances = None
+        if not self.is_pose_file:
+            k = frac_digits[6::n_cols]
+            distances = _digit_values(a, starts[6::n_cols], ends[6::n_cols], 16, k) / 10.0**k
+        return self._keep(integers.reshape(len(newlines), len(integer_cols)), distances, first_line)
+
+    def _fields_in(self, a: NDArray[np.uint8], newlines: NDArray[np.intp]) -> tuple[
+            NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_], NDArray[np.intp]] | None:
+        """The fields of whole plain data lines: first and last byte, signed, digits after the mark; or None.
+
+        Parameters
+        ----------
+        a : ndarray, shape (n_bytes,), uint8
+            Lines of bytes of `_allowed` only, ``\\r`` only before ``\\n``.
+        newlines : ndarray, shape (n_lines,), int
+            Where each line ends.
+
+        Returns
+        -------
+        tuple of ndarray, each shape (n_lines * n_cols,), or None
+            None unless every line has the header's fields, each of at most
+            10 digits (15 for a distance), a sign only before a count's digits
+            and a decimal mark only between a distance's.
+        """
+        assert self.fields is not None
+        n_lines, n_cols = len(newlines), len(self.fields)
+        token = self._classes[a] > _SEPARATOR
+        padded = np.zeros(len(a) + 2, dtype=bool)
+        padded[1:-1] = token
+        starts = np.flatnonzero(token & ~padded[:-2])
+        ends = np.flatnonzero(token & ~padded[2:])
+        if len(starts) != n_lines * n_cols:
+            return None
+        # Line k's fields are tokens k * n_cols to (k + 1) * n_cols - 1: none before the previous newline, none
+        # after its own.
+        previous = np.concatenate(([-1], newlines[:-1]))
+        if not (np.all(starts[::n_cols] > previous) and np.all(ends[n_cols - 1 :: n_cols] < newlines)):
+            return None
+        if self.is_csv:
+            commas = np.flatnonzero(a == 44)
+            if not np.all(np.bincount(np.searchsorted(newlines, commas), minlength=n_lines) == n_cols - 1):
+                return None
+        digit = (a >= 48) & (a <= 57)
+        # A minus sign starts a count and has a digit after it.
+        minus = np.flatnonzero(a == 45)
+        minus_token = np.minimum(np.searchsorted(starts, minus), len(starts) - 1)
+        if not (np.all(starts[minus_token] == minus) and np.all(digit[minus + 1]) and np.all(minus_token % n_cols < 6)):
+            return None
+        signed = np.zeros(len(starts), dtype=bool)
+        signed[minus_token] = True
+        # A decimal mark sits between digits, in the distance, once in it.
+        marks = np.flatnonzero(self._classes[a] == _MARK)
+        mark_token = np.searchsorted(starts, marks, side="right") - 1
+        distance_col = -1 if self.is_pose_file else 6
+        if not (np.all(digit[marks - 1]) and np.all(digit[marks + 1]) and np.all(mark_token % n_cols == distance_col)
+                and np.all(np.diff(mark_token) > 0)):
+            return None
+        frac_digits = np.zeros(len(starts), dtype=np.intp)
+        frac_digits[mark_token] = ends[mark_token] - marks
+        digits = (ends - starts + 1 - signed - (frac_digits > 0)).reshape(n_lines, n_cols)
+        if not np.all(digits <= np.array([15 if f is _Field.DISTANCE else 10 for f in self.fields])):
+            return None
+        return starts, ends, signed, frac_digits
+
+    def _keep(self, integers: NDArray[np.int64], distances: NDArray[np.float64] | None, first_line: int) -> bool:
+        """Keep a block's rows (counts, plane; distances in mm) if in range; False (nothing kept) if not."""
+        n_lines = len(integers)
+        counts = integers[:, :6]
+        if np.any(counts < COUNT_MIN) or np.any(counts > COUNT_MAX):
+            return False
+        if self.has_plane:
+            planes = integers[:, 6].astype(np.intp)
+            if np.any(planes < 1) or np.any(planes > (PLANE_MAX if self.n_planes is None else self.n_planes)):
+                return False
+        else:
+            planes = np.ones(n_lines, dtype=np.intp)
+        distances = np.full(n_lines, np.nan) if distances is None else distances
+        rows = self._data_row + 1 + np.arange(n_lines, dtype=np.intp)
+        lines = first_line + np.arange(n_lines, dtype=np.intp)
+        self._data_row += n_lines
+        bad = distances == 0.0
+        if bad.any():
+            self.bad_read_rows.extend(rows[bad].tolist())
+            keep = ~bad
+            counts, distances, planes = counts[keep], distances[keep], planes[keep]
+            rows, lines = rows[keep], lines[keep]
+        self._parts.append(_Rows(np.ascontiguousarray(counts), distances, planes, rows, lines))
+        return True
+
+
+#: Byte classes of the fast path: other bytes, then separators, then the bytes of a field.
+_OTHER, _SEPARATOR, _DIGIT, _SIGN, _MARK = range(5)
+
+
+def _byte_classes(is_csv: bool) -> NDArray[np.uint8]:
+    """Class of each byte value, shape (256,): the decimal mark is ``.`` or, in text, ``,`` too."""
+    classes = np.full(256, _OTHER, dtype=np.uint8)
+    classes[list(b"\r\n" + (b"," if is_csv else b" \t"))] = _SEPARATOR
+    classes[list(b"0123456789")] = _DIGIT
+    classes[ord("-")] = _SIGN
+    classes[list(b"." if is_csv else b".,")] = _MARK
+    return classes
+
+
+def _values_of_layout(table: NDArray[np.uint8], starts: NDArray[np.intp], ends: NDArray[np.intp],
+                      signed: NDArray[np.bool_], frac_digits: NDArray[np.intp], distance_col: int | None) -> tuple[
+                          NDArray[np.int64], NDArray[np.float64] | None]:
+    """Integers and distances of lines that share one layout, from that of the first.
+
+    Parameters
+    ----------
+    table : ndarray, shape (n_lines, width), uint8
+        One line a row, every byte of the class of the first line's.
+    starts, ends, signed, frac_digits : ndarray, shape (n_cols,)
+        The first line's fields (`_TableReader._fields_in`).
+    distance_col : int or None
+        The column of the distance (None: a pose file's, without one).
+
+    Returns
+    -------
+    integers : ndarray, shape (n_lines, n_cols - 1 or n_cols), int64
+        Every column but the distance.
+    distances : ndarray, shape (n_lines,), or None
+        mm; None without `distance_col`.
+    """
+    integers = []
+    distances = None
+    n_cols = len(starts)
+    for col in range(n_cols):
+        span = table[:, starts[col] : ends[col] + 1]
+        digit = (span[0] >= 48) & (span[0] <= 57)
+        places = (np.cumsum(digit[::-1])[::-1] - 1)[digit]
+        value = (span[:, digit].astype(np.int64) - 48) @ _POWERS_OF_TEN[places]
+        if col == distance_col:
+            distances = value / 10.0 ** frac_digits[col]
+        else:
+            integers.append(-value if signed[col] else value)
+    return np.stack(integers, axis=1), distances
+
+
+def _digit_values(a: NDArray[np.uint8], starts: NDArray[np.intp], ends: NDArray[np.intp], width: int,
+                  frac_digits: NDArray[np.intp] | None = None) -> NDArray[np.int64]:
+    """The unsigned integer the digits of each field spell, a decimal mark skipped, shape (n,).
+
+    Parameters
+    ----------
+    a : ndarray, shape (n_bytes,), uint8
+    starts, ends : ndarray, shape (n,), int
+        First and last byte of each field; its bytes other than digits (a
+        sign, a decimal mark) count nothing.
+    width : int
+        At least the longest field.
+    frac_digits : ndarray, shape (n,), int, optional
+        Digits after the decimal mark (0: none).
+    """
+    from_end = np.arange(width - 1, -1, -1)
+    index = ends[:, None] - from_end
+    digits = a[np.maximum(index, 0)].astype(np.int64) - 48
+    digits[(index < starts[:, None]) | (digits < 0) | (digits > 9)] = 0
+    powers = _POWERS_OF_TEN[from_end]
+    if frac_digits is None:
+        return digits @ powers
+    fraction = from_end < frac_digits[:, None]
+    whole = np.where(fraction, 0, digits) @ powers
+    # A whole part's digits sit one byte further from the end than their place, past the mark.
+    return np.where(fraction, digits, 0) @ powers + np.where(frac_digits > 0, whole // 10, whole)
+
+
+_POWERS_OF_TEN = 10 ** np.arange(17, dtype=np.int64)
+
+
+def _read_table(path: Path, what: str, n_planes: int | None, poses: bool) -> tuple[_TableReader, _Rows]:
+    reader = _TableReader(path, what, n_planes, poses)
     try:
-        return path.read_text(encoding="utf-8")
+        with open(path, "rb") as f:
+            rows = reader.read(_line_blocks(f.read))
     except OSError as exc:
         raise InputError(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text {what}") from None
+    return reader, rows
 
 
-def _parse_counts(fields: Sequence[str], where: str) -> list[int]:
-    counts: list[int] = []
-    for col in range(6):
-        value = fields[col].strip()
-        try:
-            counts.append(int(value))
-        except ValueError:
-            raise InputError(
-                f"{where}: column {col + 1} (q{col + 1}): expected an integer encoder count, got {value!r}"
-            ) from None
-    return counts
-
-
-def _parse_plane(text: str, where: str, column: int, n_planes: int | None) -> int:
-    """1-based plane number of a field, checked against `n_planes` (None: unchecked)."""
-    value = text.strip()
-    try:
-        plane = int(value)
-    except ValueError:
-        plane = 0
-    if plane < 1 or (n_planes is not None and plane > n_planes):
-        limit = f"1 to {n_planes}" if n_planes else "1 or more"
-        raise InputError(f"{where}: column {column} (plane): expected a plane number {limit}, got {value!r}")
-    return plane
+def _sample_set(reader: _TableReader, rows: _Rows, path: Path, profile: Profile | None) -> SampleSet:
+    samples = SampleSet(rows.counts, rows.distances * 1e-3, rows.planes - 1, rows.rows, reader.bad_read_rows, [],
+                        path, rows.lines)
+    if profile is not None and len(samples):
+        samples = _exclude_beyond_limits(samples, profile)
+    return samples
 
 
 def load_samples(path: str | Path, profile: Profile | None = None) -> SampleSet:
@@ -158,64 +611,16 @@ def load_samples(path: str | Path, profile: Profile | None = None) -> SampleSet:
         Naming the file, line and column of the first malformed field.
     """
     path = Path(path)
-    return samples_from_text(_read_text(path, "sample file"), path, profile)
+    reader, rows = _read_table(path, "sample file", len(profile.planes) if profile is not None else None, False)
+    return _sample_set(reader, rows, path, profile)
 
 
 def samples_from_text(text: str, path: str | Path, profile: Profile | None = None) -> SampleSet:
     """Parse the text of a sample file; see `load_samples`."""
-    is_csv = Path(path).suffix.lower() == ".csv"
-    n_planes = len(profile.planes) if profile is not None else None
-    has_plane: bool | None = None
-    counts: list[list[int]] = []
-    distances: list[float] = []
-    planes: list[int] = []
-    rows: list[int] = []
-    bad: list[int] = []
-    warnings: list[str] = []
-    data_row = 0
-    for lineno, line in enumerate(io.StringIO(text), start=1):
-        stripped = line.strip()
-        if not stripped or stripped.startswith("#"):
-            continue
-        where = f"{path}:{lineno}"
-        fields = _split(stripped, is_csv)
-        if has_plane is None:
-            has_plane = _parse_header(fields, where)
-            continue
-        data_row += 1
-        width = 8 if has_plane else 7
-        if len(fields) != width:
-            raise InputError(f"{where}: expected {width} fields, got {len(fields)}")
-        row_counts = _parse_counts(fields, where)
-        dm_text = fields[6].strip()
-        try:
-            dm = float(dm_text if is_csv else dm_text.replace(",", "."))
-        except ValueError:
-            dm = float("nan")
-        if not np.isfinite(dm) or dm < 0 or "_" in dm_text:
-            raise InputError(f"{where}: column 7 (Dm): expected a distance in mm >= 0, got {dm_text!r}")
-        plane = _parse_plane(fields[7], where, 8, n_planes) if has_plane else 1
-        if dm == 0.0:
-            bad.append(data_row)
-            continue
-        counts.append(row_counts)
-        distances.append(dm * 1e-3)
-        planes.append(plane - 1)
-        rows.append(data_row)
-    if has_plane is None:
-        raise InputError(f"{path}: no header line 'q1 q2 q3 q4 q5 q6 Dm [plane]' found")
-    samples = SampleSet(
-        np.array(counts, dtype=np.int64).reshape(-1, 6),
-        np.array(distances, dtype=float),
-        np.array(planes, dtype=int),
-        np.array(rows, dtype=int),
-        bad,
-        warnings,
-        Path(path),
-    )
-    if profile is not None and len(samples):
-        samples = _exclude_beyond_limits(samples, profile, text)
-    return samples
+    path = Path(path)
+    reader = _TableReader(path, "sample file", len(profile.planes) if profile is not None else None, False)
+    rows = reader.read(_line_blocks(io.BytesIO(text.encode("utf-8", "surrogatepass")).read))
+    return _sample_set(reader, rows, path, profile)
 
 
 def _beyond_limits(counts: NDArray[np.int64], profile: Profile) -> list[tuple[int, str]]:
@@ -237,35 +642,18 @@ def _beyond_limits(counts: NDArray[np.int64], profile: Profile) -> list[tuple[in
     return found
 
 
-def _exclude_beyond_limits(samples: SampleSet, profile: Profile, text: str) -> SampleSet:
+def _exclude_beyond_limits(samples: SampleSet, profile: Profile) -> SampleSet:
     beyond = _beyond_limits(samples.counts, profile)
     if not beyond:
         return samples
-    line_of_row = _line_numbers(text)
     warnings = list(samples.warnings)
     for i, message in beyond:
-        warnings.append(f"{samples.path}:{line_of_row[samples.rows[i]]}: {message}; row excluded")
+        warnings.append(f"{samples.where(i)}: {message}; row excluded")
     keep = np.ones(len(samples), dtype=bool)
     keep[[i for i, _ in beyond]] = False
     kept = samples.subset(keep)
     kept.warnings = warnings
     return kept
-
-
-def _line_numbers(text: str) -> dict[int, int]:
-    """Map 1-based data rows to 1-based line numbers."""
-    out: dict[int, int] = {}
-    seen_header, row = False, 0
-    for lineno, line in enumerate(io.StringIO(text), start=1):
-        s = line.strip()
-        if not s or s.startswith("#"):
-            continue
-        if not seen_header:
-            seen_header = True
-            continue
-        row += 1
-        out[row] = lineno
-    return out
 
 
 @dataclass
@@ -323,35 +711,10 @@ def load_poses(path: str | Path, profile: Profile) -> PoseSet:
         outside the joint limits in a pose file; or a file without poses.
     """
     path = Path(path)
-    text = _read_text(path, "pose file")
-    is_csv = path.suffix.lower() == ".csv"
-    header: list[str] | None = None
-    counts: list[list[int]] = []
-    planes: list[int] = []
-    lines: list[int] = []
-    for lineno, line in enumerate(io.StringIO(text), start=1):
-        stripped = line.strip()
-        if not stripped or stripped.startswith("#"):
-            continue
-        where = f"{path}:{lineno}"
-        fields = [f.strip() for f in _split(stripped, is_csv)]
-        if header is None:
-            header = [f.lower() for f in fields]
-            if header[:7] == [c.lower() for c in COLUMNS]:
-                return _poses_of_samples(text, path, profile)
-            if header != list(POSE_COLUMNS):
-                raise InputError(f"{where}: expected the header 'q1 q2 q3 q4 q5 q6 plane' (a pose file) or "
-                                 f"'q1 q2 q3 q4 q5 q6 Dm [plane]' (a sample file), got {' '.join(fields)!r}")
-            continue
-        if len(fields) != 7:
-            raise InputError(f"{where}: expected 7 fields (q1 .. q6 plane), got {len(fields)}")
-        counts.append(_parse_counts(fields, where))
-        planes.append(_parse_plane(fields[6], where, 7, len(profile.planes)) - 1)
-        lines.append(lineno)
-    if header is None:
-        raise InputError(f"{path}: no header line 'q1 q2 q3 q4 q5 q6 plane' found")
-    poses = PoseSet(np.array(counts, dtype=np.int64).reshape(-1, 6), np.array(planes, dtype=int),
-                    np.array(lines, dtype=int), [], path)
+    reader, rows = _read_table(path, "pose file", len(profile.planes), True)
+    if not reader.is_pose_file:
+        return _poses_of_samples(_sample_set(reader, rows, path, profile), path)
+    poses = PoseSet(rows.counts, rows.planes - 1, rows.lines, [], path)
     beyond = _beyond_limits(poses.counts, profile)
     if beyond:
         i, message = beyond[0]
@@ -361,13 +724,10 @@ def load_poses(path: str | Path, profile: Profile) -> PoseSet:
     return poses
 
 
-def _poses_of_samples(text: str, path: Path, profile: Profile) -> PoseSet:
-    samples = samples_from_text(text, path, profile)
+def _poses_of_samples(samples: SampleSet, path: Path) -> PoseSet:
     if not len(samples):
         raise InputError(f"{path}: no poses in the file (no sample with a reading)")
-    line_of_row = _line_numbers(text)
-    return PoseSet(samples.counts, samples.planes, np.array([line_of_row[r] for r in samples.rows], dtype=int),
-                   list(samples.warnings), path)
+    return PoseSet(samples.counts, samples.planes, samples.lines, list(samples.warnings), path)
 
 
 def save_poses(path: str | Path, counts: Iterable[Iterable[SupportsInt]], planes: Iterable[SupportsInt],

@@ -170,3 +170,98 @@ def write_samples(path: str | Path, samples: SampleSet) -> str | Path:
         for c, d, k in zip(samples.counts, samples.distances, samples.planes):
             f.write(format_row(c, d * 1e3, k + 1))
     return path
+
+
+def _digits(values: NDArray[np.int64], width: int) -> NDArray[np.uint8]:
+    """ASCII of non-negative integers, right-aligned in `width` bytes, leading zeros as NUL, shape (n, width).
+
+    The last digit is always kept (0 is ``"0"``); NUL bytes are dropped by `format_sample_rows`.
+    """
+    powers = 10 ** np.arange(width - 1, -1, -1, dtype=np.int64)
+    digits = (values[:, None] // powers) % 10
+    significant = (values[:, None] >= powers) | (powers == 1)
+    return np.where(significant, digits + ord("0"), 0).astype(np.uint8)
+
+
+def format_sample_rows(counts: NDArray[np.int64], distances_mm: NDArray[np.float64],
+                       planes: NDArray[np.intp]) -> bytes:
+    """Data lines of a text sample file, vectorised: ``q1..q6 Dm plane`` tab-separated, Dm with 5 decimals.
+
+    The bytes `format_row` writes for each row (``"0"`` for a bad read), tens of
+    times faster for millions of rows.
+
+    Parameters
+    ----------
+    counts : ndarray, shape (n, 6), int
+        Within +-9,999,999,999.
+    distances_mm : ndarray, shape (n,)
+        Non-negative.
+    planes : ndarray, shape (n,), int
+        1-based.
+    """
+    n = len(distances_mm)
+    tab, newline, dot = np.uint8(9), np.uint8(10), np.uint8(ord("."))
+    parts: list[NDArray[np.uint8]] = []
+    for j in range(6):
+        c = counts[:, j].astype(np.int64)
+        sign = np.where(c < 0, np.uint8(ord("-")), np.uint8(0))[:, None]
+        parts += [sign, _digits(np.abs(c), 10), np.full((n, 1), tab)]
+    scaled = np.rint(np.asarray(distances_mm) * 1e5).astype(np.int64)
+    whole, frac = scaled // 100_000, scaled % 100_000
+    frac_digits = ((frac[:, None] // 10 ** np.arange(4, -1, -1)) % 10 + ord("0")).astype(np.uint8)
+    # A bad read is written "0", as format_row does.
+    frac_part = np.where(np.asarray(distances_mm)[:, None] == 0, 0, np.concatenate([np.full((n, 1), dot), frac_digits], axis=1))
+    parts += [_digits(whole, 10), frac_part.astype(np.uint8), np.full((n, 1), tab),
+              _digits(np.asarray(planes, dtype=np.int64), 10), np.full((n, 1), newline)]
+    table = np.concatenate(parts, axis=1)
+    return table[table != 0].tobytes()
+
+
+def write_large_samples(path: str | Path, profile: Profile, truth: CellTruth, base_counts: NDArray[np.int64],
+                        n_rows: int, rng: np.random.Generator, spread: float = 0.01,
+                        laser_noise: float = 2e-6, chunk: int = 500_000) -> int:
+    """Write a big single-plane sample file around given poses, fast: the benchmark's millions of rows.
+
+    Each row is a base pose with every joint moved by a normal draw of
+    `spread` rad, read under `truth` with laser noise; rows outside the
+    sensor's range (less 1 mm at each end) are drawn again.
+
+    Parameters
+    ----------
+    path : str or Path
+    profile, truth
+        The nominal and the true cell (one plane).
+    base_counts : ndarray, shape (n_base, 6), int
+        Poses on the plate, e.g. the example file's.
+    n_rows : int
+    rng : numpy.random.Generator
+    spread : float
+        rad.
+    laser_noise : float
+        m.
+    chunk : int
+        Rows made and written at a time.
+
+    Returns
+    -------
+    int
+        Bytes written.
+    """
+    lo, hi = profile.sensor_range
+    base_q = truth.joints(profile, base_counts)
+    written = 0
+    with open(path, "wb") as f:
+        f.write(b"q1\tq2\tq3\tq4\tq5\tq6\tDm\tplane\n# synthetic: write_large_samples\n")
+        done = 0
+        while done < n_rows:
+            m = min(chunk, n_rows - done)
+            q = base_q[rng.integers(0, len(base_q), 2 * m)] + rng.normal(0.0, spread, (2 * m, 6))
+            counts = np.rint(counts_from_joints(q, truth.encoder_zero, profile.gain, profile.coupling)).astype(np.int64)
+            planes = np.zeros(len(counts), dtype=np.intp)
+            d = truth.distances(profile, counts, planes, rng, laser_noise)
+            keep = np.flatnonzero((d > lo + 1e-3) & (d < hi - 1e-3))[:m]
+            block = format_sample_rows(counts[keep], d[keep] * 1e3, planes[keep] + 1)
+            f.write(block)
+            written += len(block)
+            done += len(keep)
+    return written
