@@ -10,9 +10,58 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .transforms import cross, dh_transforms
+from .transforms import cross
 
 D, A, ALPHA, THETA = range(4)
+
+
+def link_frames(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
+    """The top three rows of every link's frame in the base frame, column by column, samples last.
+
+    The layout of the model's vectorised evaluation: each column of each
+    frame is a contiguous ``(3, n_samples)`` block, so that a batch costs a
+    few dozen whole-array operations per joint whatever its size.
+
+    Parameters
+    ----------
+    dh : ndarray, shape (n_joints, 4)
+        Rows ``(d, a, alpha, theta)``, m and rad.
+    qs : ndarray, shape (n_samples, n_joints)
+        Joint angles, rad.
+
+    Returns
+    -------
+    ndarray, shape (n_joints + 1, 4, 3, n_samples)
+        ``[i, k]`` is column k (x, y, z axis, origin) of frame i; frame 0 is
+        the base itself, frame ``n_joints`` the flange.
+    """
+    qs = np.atleast_2d(np.asarray(qs, dtype=float))
+    n_samples, n_joints = qs.shape
+    angles = (qs + dh[:, THETA]).T
+    cosines, sines = np.cos(angles), np.sin(angles)
+    frames = np.empty((n_joints + 1, 4, 3, n_samples))
+    frames[0] = np.eye(4, 3)[:, :, None]
+    scratch = np.empty((3, n_samples))
+    for i in range(n_joints):
+        # Link i is Rot_z(q + theta) Trans_z(d) Trans_x(a) Rot_x(alpha): turn the previous frame's x and y
+        # axes by the joint angle, then its new y and its z by alpha, and move along z by d and x by a.
+        x, y, z, origin = frames[i]
+        new_x, new_y, new_z, new_origin = frames[i + 1]
+        c, s = cosines[i], sines[i]
+        d, a, alpha = dh[i, D], dh[i, A], dh[i, ALPHA]
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        np.multiply(c, x, out=new_x)
+        new_x += s * y
+        np.multiply(c, y, out=scratch)
+        scratch -= s * x
+        np.multiply(ca, scratch, out=new_y)
+        new_y += sa * z
+        np.multiply(ca, z, out=new_z)
+        new_z -= sa * scratch
+        np.multiply(d, z, out=new_origin)
+        new_origin += origin
+        new_origin += a * new_x
+    return frames
 
 
 def link2base_transforms(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
@@ -30,21 +79,11 @@ def link2base_transforms(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.f
     ndarray, shape (n_samples, n_joints + 1, 4, 4)
         Frame 0 is the base itself, frame ``n_joints`` is the flange.
     """
-    qs = np.atleast_2d(qs)
-    n_samples, n_joints = qs.shape
-    # Each link is Rot_z(q + theta) X with a constant X: only its first two
-    # rows depend on the joint angle.
-    constants = dh_transforms(dh[:, D], dh[:, A], dh[:, ALPHA], np.zeros(n_joints))
-    angles = qs + dh[:, THETA]
-    c, s = np.cos(angles)[..., None], np.sin(angles)[..., None]
-    links = np.empty((n_samples, n_joints, 4, 4))
-    links[:, :, 2:] = constants[:, 2:]
-    links[:, :, 0] = c * constants[:, 0] - s * constants[:, 1]
-    links[:, :, 1] = s * constants[:, 0] + c * constants[:, 1]
-    frames = np.empty((n_samples, n_joints + 1, 4, 4))
-    frames[:, 0] = np.eye(4)
-    for i in range(n_joints):
-        np.matmul(frames[:, i], links[:, i], out=frames[:, i + 1])
+    columns = link_frames(dh, qs)
+    n_frames, _, _, n_samples = columns.shape
+    frames = np.zeros((n_samples, n_frames, 4, 4))
+    frames[:, :, :3, :] = columns.transpose(3, 0, 2, 1)
+    frames[:, :, 3, 3] = 1.0
     return frames
 
 

@@ -18,7 +18,7 @@ zero reference is ``zero - gain * delta``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from enum import Enum
 from functools import cached_property
@@ -27,8 +27,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .kinematics import flange2base_transforms, joint_axes, link2base_transforms
-from .plane import distances_to_plane
+from .kinematics import flange2base_transforms, link_frames
 from .sensor import beam_derivative_from_phi, beam_from_phi
 
 if TYPE_CHECKING:
@@ -224,22 +223,21 @@ def beams_from_joints(
     return R @ sensor_origin + flange2base[:, :3, 3], R @ beam
 
 
+#: Samples evaluated at a time: the model's temporaries (a few kB a sample) stay in the cache and their memory
+#: bounded, whatever the number of samples.
+CHUNK = 8192
+
+
 @dataclass(frozen=True, eq=False)
-class BeamState:
-    """Everything the model and its Jacobian share for one parameter vector.
+class _Geometry:
+    """Frames and beams of a chunk of samples, samples last (`kinematics.link_frames`).
 
     Attributes
     ----------
-    frames : ndarray, shape (n_samples, 7, 4, 4)
-        Link frames in the base frame.
-    origins : ndarray, shape (n_samples, 3)
-        Beam origins in the base frame, m.
-    beams : ndarray, shape (n_samples, 3)
-        Beam directions in the base frame.
-    n_tildes : ndarray, shape (n_samples, 3)
-        The plane vector each sample measured.
-    distances : ndarray, shape (n_samples,)
-        Predicted distances, m (eq. 6.14).
+    frames : ndarray, shape (7, 4, 3, m)
+    origins, beams, n_tildes : ndarray, shape (3, m)
+        Beam origins (m), directions and the plane vector of each sample, base frame.
+    distances : ndarray, shape (m,)
     """
 
     frames: NDArray[np.float64]
@@ -248,14 +246,80 @@ class BeamState:
     n_tildes: NDArray[np.float64]
     distances: NDArray[np.float64]
 
+
+@dataclass(frozen=True, eq=False)
+class BeamState:
+    """The model evaluated at one parameter vector: what its Jacobian starts from.
+
+    The predicted distances are kept, and the Jacobian when it was asked
+    for (computed in the same pass, while each chunk's frames are at hand);
+    the frames and beams, a few hundred bytes a sample, are not, so that
+    millions of samples fit in memory. The properties below compute them for
+    every sample at once: for small sets (tests, single poses).
+
+    Attributes
+    ----------
+    model : SystemModel
+    x : ndarray, shape (size,)
+    actuators : ndarray, shape (n_samples, 6)
+    planes : ndarray, shape (n_samples,), int
+    distances : ndarray, shape (n_samples,)
+        Predicted distances, m (eq. 6.14).
+    jacobian : ndarray, shape (n_samples, size), or None
+        `SystemModel.jacobian` at `x`, if computed with the distances.
+    """
+
+    model: SystemModel
+    x: NDArray[np.float64]
+    actuators: NDArray[np.float64]
+    planes: NDArray[np.intp]
+    distances: NDArray[np.float64]
+    jacobian: NDArray[np.float64] | None = None
+
+    @cached_property
+    def _geometry(self) -> _Geometry:
+        return self.model._geometry(self.x, self.actuators, self.planes)
+
+    @property
+    def frames(self) -> NDArray[np.float64]:
+        """Link frames in the base frame, shape (n_samples, 7, 4, 4)."""
+        columns = self._geometry.frames
+        frames = np.zeros((columns.shape[-1], columns.shape[0], 4, 4))
+        frames[:, :, :3, :] = columns.transpose(3, 0, 2, 1)
+        frames[:, :, 3, 3] = 1.0
+        return frames
+
+    @property
+    def origins(self) -> NDArray[np.float64]:
+        """Beam origins in the base frame, shape (n_samples, 3), m."""
+        return self._geometry.origins.T
+
+    @property
+    def beams(self) -> NDArray[np.float64]:
+        """Beam directions in the base frame, shape (n_samples, 3)."""
+        return self._geometry.beams.T
+
+    @property
+    def n_tildes(self) -> NDArray[np.float64]:
+        """The plane vector each sample measured, shape (n_samples, 3)."""
+        return self._geometry.n_tildes.T
+
     @property
     def denominators(self) -> NDArray[np.float64]:
         """``n~ . z`` per sample, shape (n_samples,)."""
         return np.einsum("ij,ij->i", self.n_tildes, self.beams)
 
 
+def _chunks(n: int, size: int | None = None) -> Iterator[slice]:
+    size = CHUNK if size is None else size
+    return (slice(start, min(start + size, n)) for start in range(0, n, size))
+
+
 class SystemModel:
     """Predicted distances and their parameter Jacobian for one cell.
+
+    Every evaluation runs over the samples in chunks of `CHUNK`: its memory
+    is that of its result.
 
     Parameters
     ----------
@@ -280,8 +344,28 @@ class SystemModel:
         n_tildes = np.array([p.n_tilde for p in profile.planes])
         return self.layout.pack(np.zeros(6), profile.sensor_origin, profile.sensor_phi, n_tildes)
 
-    def state(self, x: NDArray[np.float64], actuators: NDArray[np.float64], planes: NDArray[np.intp]) -> BeamState:
-        """Beam origins, directions and predicted distances (eq. 6.12-6.16).
+    def _geometry(self, x: NDArray[np.float64], actuators: NDArray[np.float64],
+                  planes: NDArray[np.intp]) -> _Geometry:
+        """Frames, beams and distances of some samples (eq. 6.12-6.16); shapes as `_Geometry`'s."""
+        lay = self.layout
+        qs = (actuators + lay.offsets(x)) @ self.coupling.T
+        frames = link_frames(self.dh, qs)
+        R, position = frames[-1, :3], frames[-1, 3]
+        o, z = x[lay.origin], beam_from_phi(x[lay.phi])
+        origins = R[0] * o[0] + R[1] * o[1] + R[2] * o[2] + position
+        beams = R[0] * z[0] + R[1] * z[1] + R[2] * z[2]
+        n_tildes = lay.n_tildes(x)[planes].T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            distances = (1.0 - np.sum(n_tildes * origins, axis=0)) / np.sum(n_tildes * beams, axis=0)
+        return _Geometry(frames, origins, beams, n_tildes, distances)
+
+    def state(self, x: NDArray[np.float64], actuators: NDArray[np.float64], planes: NDArray[np.intp],
+              jacobian: bool = True) -> BeamState:
+        """Predicted distances (eq. 6.12-6.16) and, by default, their Jacobian, in one pass over the samples.
+
+        A solver linearizes nearly every state it makes: computing the
+        Jacobian here, from the frames of each chunk, saves evaluating the
+        kinematics again. `distances` computes the distances alone.
 
         Parameters
         ----------
@@ -290,24 +374,26 @@ class SystemModel:
             Nominal actuator angles from `actuators_from_counts`.
         planes : ndarray, shape (n_samples,), int
             0-based plane of each sample.
+        jacobian : bool
+            Compute the Jacobian too (`BeamState.jacobian`).
 
         Returns
         -------
         BeamState
         """
-        lay = self.layout
-        qs = (actuators + lay.offsets(x)) @ self.coupling.T
-        frames = link2base_transforms(self.dh, qs)
-        R = frames[:, -1, :3, :3]
-        origins = R @ x[lay.origin] + frames[:, -1, :3, 3]
-        beams = R @ beam_from_phi(x[lay.phi])
-        n_tildes = lay.n_tildes(x)[planes]
-        return BeamState(frames, origins, beams, n_tildes, distances_to_plane(n_tildes, origins, beams))
+        distances = np.empty(len(planes))
+        J = np.empty((len(planes), self.layout.size)) if jacobian else None
+        for chunk in _chunks(len(planes)):
+            g = self._geometry(x, actuators[chunk], planes[chunk])
+            distances[chunk] = g.distances
+            if J is not None:
+                J[chunk] = self._jacobian_rows(x, g, planes[chunk]).T
+        return BeamState(self, x.copy(), actuators, planes, distances, J)
 
     def distances(self, x: NDArray[np.float64], actuators: NDArray[np.float64],
                   planes: NDArray[np.intp]) -> NDArray[np.float64]:
         """Predicted distances, shape (n_samples,), m (eq. 6.14); arguments as for `state`."""
-        return self.state(x, actuators, planes).distances
+        return self.state(x, actuators, planes, jacobian=False).distances
 
     def jacobian(self, x: NDArray[np.float64], state: BeamState, planes: NDArray[np.intp]) -> NDArray[np.float64]:
         """Analytic Jacobian of the predicted distances (seed 6.2.2).
@@ -330,29 +416,87 @@ class SystemModel:
         Returns
         -------
         ndarray, shape (n_samples, size)
+            The state's own (`BeamState.jacobian`) when it has one: not to be
+            modified.
         """
-        lay = self.layout
-        n = len(planes)
-        s = state.denominators
-        d = state.distances
-        points = state.origins + d[:, None] * state.beams
-        R = state.frames[:, -1, :3, :3]
-        J = np.zeros((n, lay.size))
-
-        axes, axis_points = joint_axes(state.frames)
-        # w . ((p - a) x n~) = (p - a) . (n~ x w), written out per component:
-        # on (n_samples, 6) slices this is several times faster than np.cross.
-        wx, wy, wz = axes[..., 0], axes[..., 1], axes[..., 2]
-        nx, ny, nz = (state.n_tildes[:, k, None] for k in range(3))
-        lx, ly, lz = (points[:, k, None] - axis_points[..., k] for k in range(3))
-        triple = lx * (ny * wz - nz * wy) + ly * (nz * wx - nx * wz) + lz * (nx * wy - ny * wx)
-        dd_dq = -triple / s[:, None]
-        joint_index = [j - 1 for j in lay.joints]
-        J[:, : lay.n_joints] = dd_dq @ self.coupling[:, joint_index]
-
-        n_flange = np.einsum("nji,nj->ni", R, state.n_tildes)
-        J[:, lay.origin] = -n_flange / s[:, None]
-        J[:, lay.phi] = -(d / s)[:, None] * (n_flange @ beam_derivative_from_phi(x[lay.phi]))
-        plane_columns = lay.plane(0).start + 3 * planes[:, None] + np.arange(3)
-        J[np.arange(n)[:, None], plane_columns] = -points / s[:, None]
+        if state.jacobian is not None and np.array_equal(x, state.x) and np.array_equal(planes, state.planes):
+            return state.jacobian
+        J = np.empty((len(planes), self.layout.size))
+        for chunk in _chunks(len(planes)):
+            g = self._geometry(x, state.actuators[chunk], planes[chunk])
+            J[chunk] = self._jacobian_rows(x, g, planes[chunk]).T
         return J
+
+    def _jacobian_rows(self, x: NDArray[np.float64], g: _Geometry, planes: NDArray[np.intp]) -> NDArray[np.float64]:
+        """`jacobian` of some samples from their geometry, transposed: shape (size, m)."""
+        lay = self.layout
+        m = len(planes)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # A beam parallel to its plane gives inf; the solver refuses such a model before it linearizes it.
+            inv_s = 1.0 / np.sum(g.n_tildes * g.beams, axis=0)
+            d = g.distances
+            points = g.origins + d * g.beams
+            Jt = np.empty((lay.size, m))
+            # w . ((p - a) x n~) = (p - a) . (n~ x w), per joint on (3, m) blocks.
+            nx, ny, nz = g.n_tildes
+            dd_dq = np.empty((6, m))
+            for i in range(6):
+                (wx, wy, wz), (lx, ly, lz) = g.frames[i, 2], points - g.frames[i, 3]
+                dd_dq[i] = lx * (ny * wz - nz * wy) + ly * (nz * wx - nx * wz) + lz * (nx * wy - ny * wx)
+            dd_dq *= -inv_s
+            joint_index = [j - 1 for j in lay.joints]
+            Jt[: lay.n_joints] = self.coupling[:, joint_index].T @ dd_dq
+            R = g.frames[-1, :3]
+            n_flange = np.sum(R * g.n_tildes[None], axis=1)
+            Jt[lay.origin] = -n_flange * inv_s
+            Jt[lay.phi] = beam_derivative_from_phi(x[lay.phi]).T @ n_flange * (-d * inv_s)
+            dd_dn = -points * inv_s
+            for k in range(lay.n_planes):
+                Jt[lay.plane(k)] = dd_dn if lay.n_planes == 1 else np.where(planes == k, dd_dn, 0.0)
+        return Jt
+
+    def jacobian_factor(self, x: NDArray[np.float64], actuators: NDArray[np.float64], planes: NDArray[np.intp],
+                        residuals: NDArray[np.float64], used: NDArray[np.bool_] | None = None,
+                        ) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+        """The Jacobian of the samples in use reduced to a square factor, without holding it (memory: size^2).
+
+        A QR factorisation accumulated chunk by chunk, ``J = Q R``: ``R^T R =
+        J^T J`` and ``R^T (Q^T r) = J^T r``, so `solver.Linearization.at`
+        gives the same steps, covariance and singular values from
+        ``(R, Q^T r)`` as from ``(J, r)`` (with its variance given, the
+        residual sum of squares over the degrees of freedom), and the
+        normal equations' squared condition number is never formed.
+
+        Parameters
+        ----------
+        x : ndarray, shape (size,)
+        actuators : ndarray, shape (n_samples, 6)
+        planes : ndarray, shape (n_samples,), int
+        residuals : ndarray, shape (n_samples,)
+            Measured minus predicted distances at `x`, m.
+        used : ndarray, shape (n_samples,), bool, optional
+            The samples to include (default all).
+
+        Returns
+        -------
+        R : ndarray, shape (size, size)
+            Upper triangular.
+        qtr : ndarray, shape (size,)
+            ``Q^T r``.
+        rss : float
+            ``r . r`` of the samples in use, m^2.
+        """
+        size = self.layout.size
+        factor = np.zeros((0, size + 1))
+        rss = 0.0
+        for chunk in _chunks(len(planes)):
+            keep = slice(None) if used is None else used[chunk]
+            rows = self._jacobian_rows(x, self._geometry(x, actuators[chunk][keep], planes[chunk][keep]),
+                                       planes[chunk][keep]).T
+            r = residuals[chunk][keep]
+            rss += float(r @ r)
+            # The R factor of [J r] so far and of this chunk's rows: its last column is Q^T r.
+            factor = np.asarray(np.linalg.qr(np.vstack([factor, np.column_stack([rows, r])]), mode="r"))
+        square = np.zeros((size + 1, size + 1))
+        square[: len(factor)] = factor
+        return square[:size, :size], square[:size, size], rss

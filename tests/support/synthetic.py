@@ -210,7 +210,8 @@ def format_sample_rows(counts: NDArray[np.int64], distances_mm: NDArray[np.float
     whole, frac = scaled // 100_000, scaled % 100_000
     frac_digits = ((frac[:, None] // 10 ** np.arange(4, -1, -1)) % 10 + ord("0")).astype(np.uint8)
     # A bad read is written "0", as format_row does.
-    frac_part = np.where(np.asarray(distances_mm)[:, None] == 0, 0, np.concatenate([np.full((n, 1), dot), frac_digits], axis=1))
+    fraction = np.concatenate([np.full((n, 1), dot), frac_digits], axis=1)
+    frac_part = np.where(np.asarray(distances_mm)[:, None] == 0, 0, fraction)
     parts += [_digits(whole, 10), frac_part.astype(np.uint8), np.full((n, 1), tab),
               _digits(np.asarray(planes, dtype=np.int64), 10), np.full((n, 1), newline)]
     table = np.concatenate(parts, axis=1)
