@@ -210,12 +210,15 @@ class _Rows:
 def _line_blocks(read: Callable[[int], bytes]) -> Iterator[bytes]:
     """Blocks of whole lines of a byte stream (the last may lack its newline), a leading BOM dropped."""
     buffer = read(BLOCK_BYTES)
+    while 0 < len(buffer) < len(_UTF8_BOM) and (more := read(BLOCK_BYTES)):
+        buffer += more
     if buffer.startswith(_UTF8_BOM):
         buffer = buffer[len(_UTF8_BOM) :]
-    while buffer:
+    while True:
         more = read(BLOCK_BYTES)
         if not more:
-            yield buffer
+            if buffer:
+                yield buffer
             return
         cut = buffer.rfind(b"\n") + 1
         if cut == 0:
