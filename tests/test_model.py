@@ -100,3 +100,46 @@ def test_layout_describes_every_parameter():
     np.testing.assert_array_equal(x[lay.mask(A)], x[lay.phi])
     for p in lay.of_kind(P):
         assert x[p.index] == lay.n_tildes(x)[p.plane][p.index - lay.plane(p.plane).start]
+
+
+def _big_case(profile, rng, n=50):
+    samples = make_samples(profile, make_truth(profile, rng), rng, n)
+    model = SystemModel.from_profile(profile)
+    x = _perturbed_x(model, profile, rng)
+    return model, x, actuators_from_counts(samples.counts, profile.zero, profile.gain), samples
+
+
+def test_chunked_evaluation_equals_one_chunk(mc70_3planes, rng, monkeypatch):
+    from planecal_core import model as model_module
+
+    model, x, a, samples = _big_case(mc70_3planes, rng)
+    whole = model.state(x, a, samples.planes)
+    monkeypatch.setattr(model_module, "CHUNK", 7)
+    chunked = model.state(x, a, samples.planes)
+    np.testing.assert_allclose(chunked.distances, whole.distances, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(chunked.jacobian, whole.jacobian, rtol=1e-13, atol=1e-15)
+    # The Jacobian asked for apart from the state is the same as the one computed with it.
+    apart = model.jacobian(x, model.state(x, a, samples.planes, jacobian=False), samples.planes)
+    np.testing.assert_allclose(apart, whole.jacobian, rtol=1e-13, atol=1e-15)
+    assert model.jacobian(x, whole, samples.planes) is whole.jacobian
+
+
+def test_jacobian_factor_gives_the_linearization_of_the_jacobian(mc70_3planes, rng, monkeypatch):
+    from planecal_core import model as model_module
+    from planecal_core.solver import Linearization
+
+    model, x, a, samples = _big_case(mc70_3planes, rng, 60)
+    state = model.state(x, a, samples.planes)
+    r = samples.distances - state.distances
+    used = np.ones(len(r), dtype=bool)
+    used[[3, 17, 40]] = False
+    monkeypatch.setattr(model_module, "CHUNK", 16)
+    R, qtr, rss = model.jacobian_factor(x, a, samples.planes, r, used)
+    assert R.shape == (model.layout.size,) * 2 and np.allclose(R, np.triu(R))
+    assert rss == pytest.approx(float(r[used] @ r[used]), rel=1e-12)
+    full = Linearization.at(state.jacobian[used], r[used])
+    dof = used.sum() - model.layout.size
+    reduced = Linearization.at(R, qtr, variance=rss / dof)
+    np.testing.assert_allclose(reduced.step(), full.step(), rtol=1e-8)
+    np.testing.assert_allclose(reduced.std, full.std, rtol=1e-8)
+    np.testing.assert_allclose(reduced.singular_values, full.singular_values, rtol=1e-8)
