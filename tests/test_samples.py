@@ -300,3 +300,25 @@ def test_invalid_utf8_names_its_line(tmp_path):
     path.write_bytes(HEADER.encode() + ROW.encode() * 3 + b"1 2 3 \xff 5 6 80 1\n")
     with pytest.raises(InputError, match=r"s\.txt:5: not a text sample file \(invalid UTF-8\)"):
         load_samples(path)
+
+
+def test_the_benchmarks_fast_writer_writes_what_format_row_writes(tmp_path):
+    from planecal_core.samples import format_row
+    from tests.support.synthetic import format_sample_rows
+
+    rng = np.random.default_rng(3)
+    counts = rng.integers(-(2**31), 2**31, (200, 6))
+    counts[0] = [0, -1, 1, 2**31 - 1, -(2**31), 10]
+    distances = rng.uniform(0, 100, 200)
+    distances[[5, 6]] = [0.0, 1e-7]
+    planes = rng.integers(1, 20, 200)
+    written = format_sample_rows(counts, distances, planes)
+    assert written.decode() == "".join(format_row(c, d, k) for c, d, k in zip(counts, distances, planes))
+    path = tmp_path / "s.txt"
+    path.write_bytes(HEADER.encode() + written)
+    samples = load_samples(path)
+    # 1e-7 mm is written "0.00000", as format_row writes it: a bad read too.
+    assert samples.bad_read_rows == [6, 7] and len(samples) == 198
+    np.testing.assert_array_equal(samples.counts, np.delete(counts, [5, 6], axis=0))
+    expected = np.array([float(f"{d:.5f}") for d in np.delete(distances, [5, 6])]) * 1e-3
+    assert samples.distances.tobytes() == expected.tobytes()
