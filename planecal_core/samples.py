@@ -634,15 +634,21 @@ def _beyond_limits(counts: NDArray[np.int64], profile: Profile) -> list[tuple[in
     list of (int, str)
         Row index and ``"q2 = ... counts is ... deg, far outside ..."``.
     """
-    qs = joints_from_counts(counts, profile.zero, profile.gain, profile.coupling)
-    outside = (qs < profile.joint_limits[:, 0] - LIMIT_MARGIN) | (qs > profile.joint_limits[:, 1] + LIMIT_MARGIN)
     found: list[tuple[int, str]] = []
-    for i in np.flatnonzero(outside.any(axis=1)):
-        j = int(np.flatnonzero(outside[i])[0])
-        lo_deg, hi_deg = np.degrees(profile.joint_limits[j])
-        found.append((int(i), f"q{j + 1} = {counts[i, j]} counts is {np.degrees(qs[i, j]):.1f} deg, far outside "
-                              f"joint {j + 1}'s limits [{lo_deg:g}, {hi_deg:g}] deg (a typo?)"))
+    # In blocks of rows: the joint angles of millions of rows are never held at once.
+    for start in range(0, len(counts), _LIMIT_ROWS):
+        qs = joints_from_counts(counts[start : start + _LIMIT_ROWS], profile.zero, profile.gain, profile.coupling)
+        outside = (qs < profile.joint_limits[:, 0] - LIMIT_MARGIN) | (qs > profile.joint_limits[:, 1] + LIMIT_MARGIN)
+        for i in np.flatnonzero(outside.any(axis=1)):
+            j = int(np.flatnonzero(outside[i])[0])
+            lo_deg, hi_deg = np.degrees(profile.joint_limits[j])
+            found.append((start + int(i), f"q{j + 1} = {counts[start + i, j]} counts is {np.degrees(qs[i, j]):.1f} "
+                                          f"deg, far outside joint {j + 1}'s limits [{lo_deg:g}, {hi_deg:g}] deg "
+                                          "(a typo?)"))
     return found
+
+
+_LIMIT_ROWS = 1 << 16
 
 
 def _exclude_beyond_limits(samples: SampleSet, profile: Profile) -> SampleSet:

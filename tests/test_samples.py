@@ -322,3 +322,13 @@ def test_the_benchmarks_fast_writer_writes_what_format_row_writes(tmp_path):
     np.testing.assert_array_equal(samples.counts, np.delete(counts, [5, 6], axis=0))
     expected = np.array([float(f"{d:.5f}") for d in np.delete(distances, [5, 6])]) * 1e-3
     assert samples.distances.tobytes() == expected.tobytes()
+
+
+def test_rows_beyond_the_limits_are_found_across_blocks_of_rows(tmp_path, mc70, monkeypatch):
+    path = tmp_path / "seed.txt"
+    path.write_text(SEED_TABLE + SEED_TABLE.split("\n", 1)[1])
+    monkeypatch.setattr(samples_module, "_LIMIT_ROWS", 3)
+    samples = load_samples(path, mc70)
+    assert samples.rows.tolist() == [1, 2, 3, 5, 6, 7, 8, 10]
+    assert [w.split(": ")[0] for w in samples.warnings] == [f"{path}:5", f"{path}:10"]
+    assert all("q1 = 84163000 counts" in w for w in samples.warnings)
