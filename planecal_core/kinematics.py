@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .transforms import cross
+from .transforms import cross, dh_transforms
 
 D, A, ALPHA, THETA = range(4)
 
@@ -67,6 +67,10 @@ def link_frames(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
 def link2base_transforms(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
     """Frames of every link in the base frame.
 
+    For a few poses at a time (inverse kinematics, the collision check):
+    a stack of 4x4 products takes fewer numpy calls than `link_frames`, which
+    the model's batches of thousands use.
+
     Parameters
     ----------
     dh : ndarray, shape (n_joints, 4)
@@ -79,11 +83,21 @@ def link2base_transforms(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.f
     ndarray, shape (n_samples, n_joints + 1, 4, 4)
         Frame 0 is the base itself, frame ``n_joints`` is the flange.
     """
-    columns = link_frames(dh, qs)
-    n_frames, _, _, n_samples = columns.shape
-    frames = np.zeros((n_samples, n_frames, 4, 4))
-    frames[:, :, :3, :] = columns.transpose(3, 0, 2, 1)
-    frames[:, :, 3, 3] = 1.0
+    qs = np.atleast_2d(qs)
+    n_samples, n_joints = qs.shape
+    # Each link is Rot_z(q + theta) X with a constant X: only its first two
+    # rows depend on the joint angle.
+    constants = dh_transforms(dh[:, D], dh[:, A], dh[:, ALPHA], np.zeros(n_joints))
+    angles = qs + dh[:, THETA]
+    c, s = np.cos(angles)[..., None], np.sin(angles)[..., None]
+    links = np.empty((n_samples, n_joints, 4, 4))
+    links[:, :, 2:] = constants[:, 2:]
+    links[:, :, 0] = c * constants[:, 0] - s * constants[:, 1]
+    links[:, :, 1] = s * constants[:, 0] + c * constants[:, 1]
+    frames = np.empty((n_samples, n_joints + 1, 4, 4))
+    frames[:, 0] = np.eye(4)
+    for i in range(n_joints):
+        np.matmul(frames[:, i], links[:, i], out=frames[:, i + 1])
     return frames
 
 

@@ -143,3 +143,13 @@ def test_jacobian_factor_gives_the_linearization_of_the_jacobian(mc70_3planes, r
     np.testing.assert_allclose(reduced.step(), full.step(), rtol=1e-8)
     np.testing.assert_allclose(reduced.std, full.std, rtol=1e-8)
     np.testing.assert_allclose(reduced.singular_values, full.singular_values, rtol=1e-8)
+
+
+def test_link_frames_are_the_link_transforms_column_by_column(ur5):
+    from planecal_core.kinematics import link2base_transforms, link_frames
+
+    qs = np.random.default_rng(4).uniform(-3, 3, (50, 6))
+    frames = link2base_transforms(ur5.dh, qs)
+    columns = link_frames(ur5.dh, qs)
+    assert columns.shape == (7, 4, 3, 50)
+    np.testing.assert_allclose(columns.transpose(3, 0, 2, 1), frames[:, :, :3, :], rtol=0, atol=1e-15)
