@@ -15,8 +15,61 @@ from .transforms import cross, dh_transforms
 D, A, ALPHA, THETA = range(4)
 
 
+def link_frames(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
+    """The top three rows of every link's frame in the base frame, column by column, samples last.
+
+    The layout of the model's vectorised evaluation: each column of each
+    frame is a contiguous ``(3, n_samples)`` block, so that a batch costs a
+    few dozen whole-array operations per joint whatever its size.
+
+    Parameters
+    ----------
+    dh : ndarray, shape (n_joints, 4)
+        Rows ``(d, a, alpha, theta)``, m and rad.
+    qs : ndarray, shape (n_samples, n_joints)
+        Joint angles, rad.
+
+    Returns
+    -------
+    ndarray, shape (n_joints + 1, 4, 3, n_samples)
+        ``[i, k]`` is column k (x, y, z axis, origin) of frame i; frame 0 is
+        the base itself, frame ``n_joints`` the flange.
+    """
+    qs = np.atleast_2d(np.asarray(qs, dtype=float))
+    n_samples, n_joints = qs.shape
+    angles = (qs + dh[:, THETA]).T
+    cosines, sines = np.cos(angles), np.sin(angles)
+    frames = np.empty((n_joints + 1, 4, 3, n_samples))
+    frames[0] = np.eye(4, 3)[:, :, None]
+    scratch = np.empty((3, n_samples))
+    for i in range(n_joints):
+        # Link i is Rot_z(q + theta) Trans_z(d) Trans_x(a) Rot_x(alpha): turn the previous frame's x and y
+        # axes by the joint angle, then its new y and its z by alpha, and move along z by d and x by a.
+        x, y, z, origin = frames[i]
+        new_x, new_y, new_z, new_origin = frames[i + 1]
+        c, s = cosines[i], sines[i]
+        d, a, alpha = dh[i, D], dh[i, A], dh[i, ALPHA]
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        np.multiply(c, x, out=new_x)
+        new_x += s * y
+        np.multiply(c, y, out=scratch)
+        scratch -= s * x
+        np.multiply(ca, scratch, out=new_y)
+        new_y += sa * z
+        np.multiply(ca, z, out=new_z)
+        new_z -= sa * scratch
+        np.multiply(d, z, out=new_origin)
+        new_origin += origin
+        new_origin += a * new_x
+    return frames
+
+
 def link2base_transforms(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
     """Frames of every link in the base frame.
+
+    For a few poses at a time (inverse kinematics, the collision check):
+    a stack of 4x4 products takes fewer numpy calls than `link_frames`, which
+    the model's batches of thousands use.
 
     Parameters
     ----------
