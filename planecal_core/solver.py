@@ -1,17 +1,21 @@
-"""Identification: Gauss-Newton with an SVD pseudo-inverse, damped when needed.
+"""Identification: Gauss-Newton with an SVD pseudo-inverse, damped when needed, robust from the start.
 
 The seed's optimizer (7.2, eq. 6.18-6.19) takes full Gauss-Newton steps
 ``dx = J^+ e``. Here each step is solved on the column-scaled Jacobian, so
 that radians, metres and 1/m weigh alike, and Levenberg-Marquardt damping is
-added only when a full step does not reduce the cost. Outliers are
-eliminated from a converged fit and the fit is repeated, because the nominal
-model's millimetres of systematic error would otherwise flag good samples.
+added only when a full step does not reduce the cost. Before the seed's
+outlier elimination, a robust start (iteratively reweighted least squares
+with Tukey's biweight on a median-based scale) gives gross outliers no
+weight, so that one bad reading cannot stop the fit from converging or pull
+it somewhere wrong. Outliers are then eliminated from a converged
+least-squares fit and the fit is repeated, because the nominal model's
+millimetres of systematic error would otherwise flag good samples.
 """
 
 from __future__ import annotations
 
-from collections.abc import Collection, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Collection, Sequence
+from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -39,6 +43,26 @@ MAX_DAMPING_TRIES = 12
 COST_RTOL = 1e-13
 #: No lower cost found while a full step promised this share of it: a stall.
 STALL_RTOL = 1e-6
+#: A fit is stationary when a further full step would lower its cost by less than this share of it.
+STATIONARY_RTOL = 1e-6
+#: Residuals below this (m) are floating-point rounding of distances of about 0.1 m: a cost under
+#: ``n * ROUNDING**2`` cannot be lowered in any meaningful way.
+ROUNDING = 1e-12
+#: Tukey's biweight constant: 95% efficiency on Gaussian noise; residuals beyond this many robust
+#: standard deviations get no weight.
+TUKEY_C = 4.685
+#: The median absolute residual of Gaussian noise times this is its standard deviation.
+MAD_TO_SIGMA = 1.4826
+#: The smallest robust scale, m: below any sensor's resolution, so that an exact fit (as many samples
+#: as parameters, or one pose repeated) keeps its samples instead of dividing by zero.
+SCALE_FLOOR = 1e-7
+#: The robust start ends when a weighted step promises less than this share of the weighted cost ...
+ROBUST_RTOL = 1e-2
+#: ... and the robust scale changed by less than this share in the last iteration.
+ROBUST_SCALE_RTOL = 5e-2
+#: More than this share of samples with the beam pointing away from its plane in the initial model is
+#: a wrong profile, not outliers.
+MAX_AWAY_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -52,8 +76,11 @@ class SolverOptions:
     improvement_limit : float
         Stop when the mean absolute correction of an iteration falls below it.
     outlier_sigma : float
-        Eliminate samples outside mean +- k std of the errors of a converged fit.
+        Eliminate samples outside mean +- k std of the errors of a converged
+        fit (and, after the robust start, outside k robust standard deviations).
     eliminate_outliers : bool
+        Eliminate outliers, with a robust start; without it every sample is
+        fitted by plain least squares.
     """
 
     max_iterations: int = 50
@@ -82,6 +109,10 @@ class IterationRecord:
         Gauss-Newton step).
     outliers_removed : int
         Samples eliminated after this iteration.
+    stage : int
+        0 for the initial model and the robust start (its errors are of the
+        samples with weight); 1, 2, ... for the least-squares passes, each
+        ended by an outlier elimination.
     """
 
     iteration: int
@@ -91,6 +122,7 @@ class IterationRecord:
     improvement: float = 0.0
     damping: float = 0.0
     outliers_removed: int = 0
+    stage: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -101,6 +133,7 @@ class IterationRecord:
             "improvement": self.improvement,
             "damping": self.damping,
             "outliers_removed": self.outliers_removed,
+            "stage": self.stage,
         }
 
 
@@ -202,7 +235,8 @@ class Linearization:
             The columns to linearize (default: all).
         variance : float, optional
             Variance of one reading, m^2 (default: from the residuals,
-            ``RSS / (n_samples - n_free)``).
+            ``RSS / (n_samples - n_free)``; NaN without degrees of freedom,
+            so that no standard deviation comes from an exact fit).
 
         Returns
         -------
@@ -227,7 +261,8 @@ class Linearization:
                 raise ValueError("a linearization without residuals needs the variance of one reading")
             return cls(free, float(variance), scale, w, V, np.zeros(len(w)))
         if variance is None:
-            variance = float(residuals @ residuals) / max(len(residuals) - len(w), 1)
+            dof = len(residuals) - len(w)
+            variance = float(residuals @ residuals) / dof if dof > 0 else float("nan")
         return cls(free, float(variance), scale, w, V, V.T @ ((residuals @ Jf) / scale))
 
     def full_rank(self) -> bool:
@@ -288,7 +323,7 @@ class Linearization:
 
     @cached_property
     def std(self) -> NDArray[np.float64]:
-        """1-sigma of every parameter, shape (n_params,); 0 for frozen parameters."""
+        """1-sigma of every parameter, shape (n_params,); 0 for frozen parameters, NaN without dof."""
         return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
 
     @cached_property
@@ -423,7 +458,213 @@ def find_unidentifiable(
 
 
 def _stats(r: NDArray[np.float64]) -> tuple[float, float]:
+    if not len(r):
+        return 0.0, 0.0
     return float(np.max(np.abs(r))), float(np.sqrt(np.mean(r**2)))
+
+
+def robust_scale(r: NDArray[np.float64], n_free: int) -> float:
+    """Robust standard deviation of residuals about zero: ``1.4826 median |r|``, corrected for the fit's dof.
+
+    Parameters
+    ----------
+    r : ndarray, shape (n,)
+        Finite residuals, m.
+    n_free : int
+        Parameters fitted to them: residuals of `n` samples fitted by
+        `n_free` parameters are ``sqrt((n - n_free) / n)`` times smaller
+        than the readings' noise.
+
+    Returns
+    -------
+    float
+        m, at least `SCALE_FLOOR`.
+    """
+    if not len(r):
+        return SCALE_FLOOR
+    s = MAD_TO_SIGMA * float(np.median(np.abs(r)))
+    if len(r) > n_free:
+        s *= np.sqrt(len(r) / (len(r) - n_free))
+    return max(s, SCALE_FLOOR)
+
+
+def _tukey(r: NDArray[np.float64], valid: NDArray[np.bool_], scale: float) -> tuple[NDArray[np.float64], float]:
+    """Tukey biweight weights of residuals (n,) and their loss, rows not `valid` at the loss's ceiling."""
+    t = np.where(valid, r, 0.0) / (TUKEY_C * scale)
+    inside = valid & (np.abs(t) < 1.0)
+    u = np.where(inside, 1.0 - t**2, 0.0)
+    # rho(t) = c^2/6 (1 - (1 - (t/c)^2)^3), constant c^2/6 beyond c (and for a beam that misses its plane).
+    loss = float(np.sum(1.0 - u**3)) * TUKEY_C**2 / 6.0
+    return u**2, loss
+
+
+class _Problem:
+    """One identification: the data, the free parameters and the current point (x, its state and residuals)."""
+
+    def __init__(self, model: SystemModel, x: NDArray[np.float64], actuators: NDArray[np.float64],
+                 distances: NDArray[np.float64], planes: NDArray[np.intp], options: SolverOptions) -> None:
+        self.model, self.actuators, self.distances, self.planes, self.options = (
+            model, actuators, distances, planes, options)
+        self.free = np.ones(len(x), dtype=bool)
+        self.x = x.copy()
+        self.state, self.r = self.evaluate(self.x)
+        self.J = self.jacobian()
+        self.iteration = 0
+        self.history: list[IterationRecord] = []
+
+    def evaluate(self, x: NDArray[np.float64]) -> tuple[BeamState, NDArray[np.float64]]:
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            state = self.model.state(x, self.actuators, self.planes)
+        return state, self.distances - state.distances
+
+    def jacobian(self) -> NDArray[np.float64]:
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            return self.model.jacobian(self.x, self.state, self.planes)
+
+    def valid(self, state: BeamState | None = None, r: NDArray[np.float64] | None = None) -> NDArray[np.bool_]:
+        """Samples whose beam meets its plane in front of the sensor, shape (n_samples,)."""
+        state = self.state if state is None else state
+        r = self.r if r is None else r
+        return np.isfinite(r) & (state.distances > 0)
+
+    @property
+    def n_free(self) -> int:
+        return int(self.free.sum())
+
+    def step(self, lin: Linearization, damping: float, objective: Callable[[BeamState, NDArray[np.float64]], float],
+             current: float) -> tuple[NDArray[np.float64], BeamState, NDArray[np.float64], float, float] | None:
+        """The first step of `lin`, from `damping` up, that lowers `objective` below `current` (Levenberg-Marquardt).
+
+        Returns
+        -------
+        tuple (x (n_params,), state, residuals (n_samples,), objective, damping) or None
+        """
+        for _ in range(MAX_DAMPING_TRIES):
+            x_new = self.x.copy()
+            if self.free.all():
+                x_new += lin.step(damping)
+            else:
+                x_new[self.free] += lin.step(damping)
+            state, r = self.evaluate(x_new)
+            value = objective(state, r)
+            if np.isfinite(value) and value < current:
+                return x_new, state, r, value, damping
+            damping = max(damping * 10.0, 1e-6 * lin.eigenvalues[0])
+        return None
+
+    def move(self, x: NDArray[np.float64], state: BeamState, r: NDArray[np.float64]) -> float:
+        """Go to `x`; returns the mean absolute correction."""
+        improvement = float(np.mean(np.abs((x - self.x)[self.free]))) if self.free.any() else 0.0
+        self.x, self.state, self.r = x, state, r
+        self.J = self.jacobian()
+        return improvement
+
+    def record(self, stage: int, used: NDArray[np.bool_], improvement: float = 0.0, damping: float = 0.0) -> None:
+        self.history.append(IterationRecord(self.iteration, *_stats(_take(self.r, used)), int(used.sum()),
+                                            improvement, damping, stage=stage))
+
+    def robust_start(self) -> NDArray[np.bool_]:
+        """Iteratively reweighted least squares with Tukey's biweight on a robust scale (stage 0).
+
+        Gross outliers get no weight from the first iteration on, so they
+        cannot pull the fit away; the scale is re-estimated every iteration
+        (`robust_scale` of the samples whose beam meets its plane). The
+        start ends when a weighted step promises less than `ROBUST_RTOL` of
+        the weighted cost with a settled scale, or after `max_iterations`.
+
+        Returns
+        -------
+        ndarray, shape (n_samples,), bool
+            The samples within `TUKEY_C` (or ``outlier_sigma``, if larger)
+            robust standard deviations of the model, whose beam meets its
+            plane: the samples the least-squares passes start from.
+        """
+        damping, previous = 0.0, None
+        for _ in range(self.options.max_iterations):
+            valid = self.valid()
+            scale = robust_scale(self.r[valid], self.n_free)
+            weights, loss = _tukey(self.r, valid, scale)
+            rows = weights > 0
+            if rows.sum() < self.n_free:
+                break
+            root = np.sqrt(weights[rows])
+            lin = Linearization.at(self.J[rows] * root[:, None], self.r[rows] * root, self.free)
+            weighted = float(weights[rows] @ self.r[rows] ** 2)
+            settled = previous is not None and abs(scale - previous) <= ROBUST_SCALE_RTOL * previous
+            if settled and lin.predicted_decrease() <= max(ROBUST_RTOL * weighted, int(rows.sum()) * ROUNDING**2):
+                break
+
+            def robust_loss(state: BeamState, r: NDArray[np.float64], scale: float = scale) -> float:
+                return _tukey(r, self.valid(state, r), scale)[1]
+
+            found = self.step(lin, damping, robust_loss, loss)
+            if found is None:
+                break
+            x, state, r, _, step_damping = found
+            damping = step_damping / 10.0 if step_damping > 1e-12 * lin.eigenvalues[0] else 0.0
+            self.iteration += 1
+            improvement = self.move(x, state, r)
+            self.record(0, rows, improvement, step_damping)
+            previous = scale
+        valid = self.valid()
+        r = np.where(valid, self.r, 0.0)
+        scale = robust_scale(r[valid], self.n_free)
+        centre = float(np.median(r[valid])) if valid.any() else 0.0
+        # Only what the biweight rejected outright is left out here; finer outliers are the seed's elimination's.
+        return valid & (np.abs(r - centre) <= max(self.options.outlier_sigma, TUKEY_C) * scale)
+
+    def least_squares(self, used: NDArray[np.bool_], stage: int) -> tuple[Linearization, bool, bool, str]:
+        """Gauss-Newton with damping on the samples `used` until stationary, at most `max_iterations`.
+
+        Stationary: the mean correction of the last step is below the
+        improvement limit and a further full step would lower the cost by
+        less than `STATIONARY_RTOL` of it, or no step lowers it at
+        floating-point precision. A limit alone never ends a fit whose cost
+        can still fall (a huge limit would "converge" on the nominal values).
+
+        Returns
+        -------
+        lin : Linearization
+            At the final point, of the samples `used`.
+        converged, success : bool
+        reason : str
+        """
+        options = self.options
+        lin = Linearization.at(_take(self.J, used), _take(self.r, used), self.free)
+        r_used = _take(self.r, used)
+        cost = float(r_used @ r_used)
+        floor = int(used.sum()) * ROUNDING**2
+        damping = 0.0
+
+        def objective(state: BeamState, r: NDArray[np.float64]) -> float:
+            if not np.all(_take(state.distances, used) > 0):
+                return float("inf")
+            r = _take(r, used)
+            return float(r @ r)
+
+        for _ in range(options.max_iterations):
+            self.iteration += 1
+            if lin.predicted_decrease() <= max(COST_RTOL * cost, floor):
+                self.record(stage, used)
+                return lin, True, True, "converged: no step lowers the cost further"
+            found = self.step(lin, damping, objective, cost)
+            if found is None:
+                self.record(stage, used)
+                if lin.predicted_decrease() > max(STALL_RTOL * cost, floor):
+                    return lin, False, False, ("diverged: no damped step lowers the cost, though the linear model "
+                                               "says one should")
+                return lin, True, True, "converged: no step lowers the cost further"
+            x, state, r, cost, step_damping = found
+            damping = step_damping / 10.0 if step_damping > 1e-12 * lin.eigenvalues[0] else 0.0
+            improvement = self.move(x, state, r)
+            lin = Linearization.at(_take(self.J, used), _take(self.r, used), self.free)
+            self.record(stage, used, improvement, step_damping)
+            if improvement < options.improvement_limit and lin.predicted_decrease() <= max(STATIONARY_RTOL * cost,
+                                                                                            floor):
+                return lin, True, True, (f"converged: mean correction {improvement:.3g} below the improvement limit "
+                                         f"{options.improvement_limit:.3g}")
+        return lin, False, True, (f"stopped after the maximum of {options.max_iterations} iterations"
+                                  + (f" of pass {stage}" if stage > 1 else ""))
 
 
 def identify(
@@ -434,7 +675,17 @@ def identify(
     planes: NDArray[np.intp],
     options: SolverOptions,
 ) -> Fit:
-    """Fit the parameter vector to measured distances (seed 7.2).
+    """Fit the parameter vector to measured distances (seed 7.2), robustly.
+
+    With outlier elimination on, a robust start (`_Problem.robust_start`:
+    Tukey's biweight on a robust scale) comes first, so that gross outliers
+    never steer the fit; the samples it keeps are then fitted by plain least
+    squares, and samples outside mean +- k std of a converged fit are
+    eliminated and the fit repeated (the seed's elimination), each pass with
+    its own `max_iterations`. The final fit and its covariance are plain least
+    squares on the samples kept. A sample whose beam misses its plane in the
+    initial model is an outlier too, unless that is most of them. Without
+    elimination every sample is fitted by plain least squares.
 
     Parameters
     ----------
@@ -454,115 +705,58 @@ def identify(
     Raises
     ------
     FitError
-        When the initial model has a beam pointing away from its plane, or
-        there are fewer samples than free parameters (from the start or after
-        outlier elimination).
+        When the initial model has the beam of most samples (of any, without
+        elimination) pointing away from its plane, or there are fewer samples
+        than free parameters (from the start or after outlier elimination).
     """
-    n_params = len(x0)
-    used = np.ones(len(distances), dtype=bool)
-    x = x0.copy()
-
-    state = model.state(x, actuators, planes)
-    initial_residuals = distances - state.distances
-    if not np.all(np.isfinite(initial_residuals)) or np.any(~(state.distances > 0)):
-        bad = np.flatnonzero(~np.isfinite(initial_residuals) | ~(state.distances > 0))
+    problem = _Problem(model, x0, actuators, distances, planes, options)
+    initial_residuals = problem.r
+    valid = problem.valid()
+    away = np.flatnonzero(~valid)
+    if len(away) and (not options.eliminate_outliers or len(away) > MAX_AWAY_SHARE * len(distances)):
         raise FitError(
-            f"the initial model has the beam of {len(bad)} sample(s) pointing away from its plane "
-            f"(first: sample {bad[0] + 1}); check the profile's plane and sensor against the samples"
+            f"the initial model has the beam of {len(away)} sample(s) pointing away from its plane "
+            f"(first: sample {away[0] + 1}); check the profile's plane and sensor against the samples"
         )
-    J = model.jacobian(x, state, planes)
-    lin = Linearization.at(J, initial_residuals)
-    free = np.ones(n_params, dtype=bool)
+    J = _take(problem.J, valid)
+    lin = Linearization.at(J, _take(initial_residuals, valid))
     unidentifiable: tuple[Unidentifiable, ...] = ()
     if not lin.full_rank():
-        free, unidentifiable = find_unidentifiable(J, model.layout.parameters)
-        lin = Linearization.at(J, initial_residuals, free)
-    if free.sum() > len(distances):
-        raise FitError(f"{len(distances)} samples cannot determine {int(free.sum())} parameters; take more samples")
+        problem.free, unidentifiable = find_unidentifiable(J, model.layout.parameters)
+    n_free = problem.n_free
+    if n_free > len(distances):
+        raise FitError(f"{len(distances)} samples cannot determine {n_free} parameters; take more samples")
+    problem.record(0, valid)
 
-    r = initial_residuals
-    cost = float(r @ r)
-    history = [IterationRecord(0, *_stats(r), int(used.sum()))]
-    damping = 0.0
-    converged = False
-    success = True
-    reason = f"stopped after the maximum of {options.max_iterations} iterations"
-    iteration = 0
-    while iteration < options.max_iterations:
-        iteration += 1
-        samples_used = int(used.sum())
-        improvement = float(np.mean(np.abs(lin.step())))
-        # Below rounding a full step gains nothing: the fit is as good as it gets.
-        at_floor = lin.predicted_decrease() <= COST_RTOL * cost
-        step_damping = 0.0
-        if improvement >= options.improvement_limit and not at_floor:
-            step = _damped_step(model, x, actuators, distances, planes, used, free, lin, cost, damping)
-            if step is None and lin.predicted_decrease() > STALL_RTOL * cost:
-                success = False
-                reason = "diverged: no damped step lowers the cost, though the linear model says one should"
-                history.append(IterationRecord(iteration, *_stats(_take(r, used)), samples_used, improvement))
-                break
-            if step is None:
-                at_floor = True
-            else:
-                x, state, r, cost, step_damping = step
-                damping = step_damping / 10.0 if step_damping > 1e-12 * lin.eigenvalues[0] else 0.0
-                J = model.jacobian(x, state, planes)
-                lin = Linearization.at(_take(J, used), _take(r, used), free)
-        errors = _stats(_take(r, used))
-        if improvement >= options.improvement_limit and not at_floor:
-            history.append(IterationRecord(iteration, *errors, samples_used, improvement, step_damping))
-            continue
-        # Converged: eliminate outliers from this fit (seed 7.2) and fit again.
-        removed = _eliminate(r, used, options.outlier_sigma) if options.eliminate_outliers else 0
-        history.append(IterationRecord(iteration, *errors, samples_used, improvement, step_damping, removed))
-        if removed == 0:
-            converged = True
-            reason = (
-                f"converged: mean correction {improvement:.3g} below the improvement limit "
-                f"{options.improvement_limit:.3g}"
-                if improvement < options.improvement_limit
-                else f"converged: no step lowers the cost further (mean correction {improvement:.3g})"
-            )
+    def too_few(used: NDArray[np.bool_]) -> FitError:
+        return FitError(f"outlier elimination left {int(used.sum())} samples, too few for {n_free} "
+                        "parameters; raise the outlier threshold or take more samples")
+
+    used = valid
+    if options.eliminate_outliers:
+        used = problem.robust_start()
+        removed = len(distances) - int(used.sum())
+        problem.history[-1] = replace(problem.history[-1], outliers_removed=removed)
+        if n_free > used.sum():
+            raise too_few(used)
+    stage = 0
+    while True:
+        stage += 1
+        lin, converged, success, reason = problem.least_squares(used, stage)
+        if not converged:
             break
-        if free.sum() > used.sum():
-            raise FitError(f"outlier elimination left {int(used.sum())} samples, too few for {int(free.sum())} "
-                           "parameters; raise the outlier threshold or take more samples")
-        cost = float(r[used] @ r[used])
-        lin = Linearization.at(_take(J, used), _take(r, used), free)
+        removed = _eliminate(problem.r, used, options.outlier_sigma) if options.eliminate_outliers else 0
+        if removed == 0:
+            break
+        problem.history[-1] = replace(problem.history[-1], outliers_removed=removed)
+        if n_free > used.sum():
+            raise too_few(used)
 
     return Fit(
-        initial=x0, parameters=x, used=used, residuals=r, initial_residuals=initial_residuals, iterations=iteration,
-        converged=converged, success=success, reason=reason, history=tuple(history),
-        unidentifiable=unidentifiable, linearization=lin,
+        initial=x0, parameters=problem.x, used=used, residuals=problem.r, initial_residuals=initial_residuals,
+        iterations=problem.iteration, converged=converged, success=success, reason=reason,
+        history=tuple(problem.history), unidentifiable=unidentifiable, linearization=lin,
     )
-
-
-def _damped_step(
-    model: SystemModel, x: NDArray[np.float64], actuators: NDArray[np.float64], distances: NDArray[np.float64],
-    planes: NDArray[np.intp], used: NDArray[np.bool_], free: NDArray[np.bool_], lin: Linearization, cost: float,
-    damping: float,
-) -> tuple[NDArray[np.float64], BeamState, NDArray[np.float64], float, float] | None:
-    """The first step, from `damping` up, that lowers the cost (Levenberg-Marquardt).
-
-    Returns
-    -------
-    tuple (x (n_params,), state, residuals (n_samples,), cost, damping) or None
-    """
-    for _ in range(MAX_DAMPING_TRIES):
-        x_new = x.copy()
-        if free.all():
-            x_new += lin.step(damping)
-        else:
-            x_new[free] += lin.step(damping)
-        state = model.state(x_new, actuators, planes)
-        r = distances - state.distances
-        r_used = _take(r, used)
-        cost_new = float(r_used @ r_used)
-        if np.isfinite(cost_new) and cost_new < cost and np.all(_take(state.distances, used) > 0):
-            return x_new, state, r, cost_new, damping
-        damping = max(damping * 10.0, 1e-6 * lin.eigenvalues[0])
-    return None
 
 
 def _eliminate(r: NDArray[np.float64], used: NDArray[np.bool_], k: float) -> int:

@@ -99,14 +99,20 @@ def test_clean_data_lose_no_samples_to_outlier_elimination(mc70):
 def test_iteration_limit_and_history(mc70):
     _, samples = _data(mc70, 9, 60)
     result = calibrate(mc70, samples, options=options(mc70, max_iterations=1))
-    assert result.iterations == 1 and not result.converged and "maximum" in result.reason
-    assert [h.iteration for h in result.history] == [0, 1]
+    assert not result.converged and "maximum of 1 iterations" in result.reason
+    # The robust start and each least-squares pass have a budget of their own.
+    stages = [h.stage for h in result.history[1:]]
+    assert stages == [0, 1] and [h.iteration for h in result.history] == [0, 1, 2] and result.iterations == 2
     full = calibrate(mc70, samples)
-    rms = [h.rms_error for h in full.history]
-    assert all(b <= a * (1 + 1e-12) for a, b in zip(rms, rms[1:])), "cost must never rise"
+    # The least-squares cost never rises within a pass (the robust start lowers its own loss instead).
+    for stage in {h.stage for h in full.history if h.stage > 0}:
+        rms = [h.rms_error for h in full.history if h.stage == stage]
+        assert all(b <= a * (1 + 1e-12) for a, b in zip(rms, rms[1:])), "cost must never rise"
     assert full.history[0].samples_used == 60
+    # A limit that every correction is below does not stop a fit whose cost can still fall.
     loose = calibrate(mc70, samples, options=options(mc70, improvement_limit=1e3))
-    assert loose.converged and loose.iterations == 1
+    assert loose.converged and loose.iterations > 1
+    np.testing.assert_allclose(loose.parameters, full.parameters, atol=0.01 * full.std.min())
 
 
 def test_large_initial_errors_converge_with_damping(mc70):
