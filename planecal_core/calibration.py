@@ -15,8 +15,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .model import ParameterLayout
+from .model import ParameterKind, ParameterLayout
 from .plane import point_normal_from_n_tilde
+from .quality import Quality, assess
 from .solver import Fit, SolverOptions, fit_samples
 
 if TYPE_CHECKING:
@@ -53,12 +54,16 @@ class CalibrationResult(Fit):
         The parameters (`layout.parameters` describes each).
     options : SolverOptions
         The options of the fit.
+    out_of_range_rows : tuple of int
+        1-based data rows whose reading lies outside the sensor's range,
+        rejected before the fit (not in `samples`; `warnings` names their lines).
     """
 
     profile: Profile
     samples: SampleSet
     layout: ParameterLayout
     options: SolverOptions
+    out_of_range_rows: tuple[int, ...] = ()
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -77,8 +82,32 @@ class CalibrationResult(Fit):
 
     @property
     def encoder_zero_std(self) -> NDArray[np.float64]:
-        """1-sigma of `encoder_zero`, counts, shape (6,); 0 for joints not calibrated."""
-        return np.abs(self.profile.gain) * self.layout.offsets(self.std)
+        """1-sigma of `encoder_zero`, counts, shape (6,).
+
+        0 for joints not calibrated; NaN (null in JSON) for a calibrated joint
+        the data cannot determine, and for every joint of a fit without
+        degrees of freedom.
+        """
+        std = np.abs(self.profile.gain) * self.layout.offsets(self.std)
+        for p in self.layout.of_kind(ParameterKind.JOINT_OFFSET):
+            if not self.free[p.index]:
+                std[int(p.joint or 0) - 1] = np.nan
+        return std
+
+    @cached_property
+    def quality(self) -> Quality:
+        """The quality gates' findings (`planecal_core.quality.assess`)."""
+        return assess(self)
+
+    @property
+    def accepted(self) -> bool:
+        """A converged fit that passes every quality gate: its numbers may go into the controller."""
+        return self.converged and self.success and self.quality.passed
+
+    @property
+    def dof(self) -> int:
+        """Degrees of freedom of the final fit: samples in use minus free parameters."""
+        return self.samples_used - int(self.free.sum())
 
     @property
     def outlier_rows(self) -> tuple[int, ...]:
@@ -140,12 +169,15 @@ class CalibrationResult(Fit):
                 "closest_point": point.tolist(),
             })
         return {
-            "success": self.success,
+            "success": self.accepted,
             "converged": self.converged,
             "reason": self.reason,
+            "quality": self.quality.to_dict(),
             "samples_used": self.samples_used,
+            "dof": self.dof,
             "bad_reads": self.bad_reads,
             "outliers": list(self.outlier_rows),
+            "out_of_range": list(self.out_of_range_rows),
             "warnings": list(self.warnings),
             "iterations": self.iterations,
             "rms_residual_mm": rms,
@@ -167,7 +199,7 @@ class CalibrationResult(Fit):
                     "initial": float(self.initial[p.index]),
                     "value": float(self.parameters[p.index]),
                     "correction": float(self.corrections[p.index]),
-                    "std": float(self.std[p.index]) if self.free[p.index] else None,
+                    "std": float(self.std[p.index]) if self.free[p.index] and self.dof > 0 else None,
                 }
                 for p in self.layout.parameters
             ],
@@ -205,6 +237,43 @@ def calibrate(
         When the samples cannot be fitted (see `solver.identify`).
     """
     options = solver_options(profile) if options is None else options
+    samples, out_of_range = within_range(samples, profile)
     model, fit = fit_samples(profile, samples, joints, options)
     return CalibrationResult(**{f.name: getattr(fit, f.name) for f in fields(Fit)}, profile=profile, samples=samples,
-                             layout=model.layout, options=options)
+                             layout=model.layout, options=options, out_of_range_rows=out_of_range)
+
+
+def _where(samples: SampleSet, i: int) -> str:
+    """``file:line`` of sample `i` (its data row where the set has no line numbers)."""
+    # The loader's line numbers (SampleSet.lines) come with its streaming rewrite; until then, data rows.
+    lines = getattr(samples, "lines", None)
+    if lines is not None:
+        return f"{samples.path}:{int(lines[i])}"
+    return f"{samples.path}: data row {int(samples.rows[i])}"
+
+
+def within_range(samples: SampleSet, profile: Profile) -> tuple[SampleSet, tuple[int, ...]]:
+    """The samples whose reading lies within the sensor's range; the others named in its warnings.
+
+    A reading the sensor cannot give (``Dm = 10`` for a 65-95 mm sensor, or
+    ``1e308``) is a typo or a fault, not a sample: it is rejected before the
+    fit, whatever the outlier options.
+
+    Returns
+    -------
+    samples : SampleSet
+        `samples` itself when every reading is in range.
+    rows : tuple of int
+        1-based data rows rejected.
+    """
+    lo, hi = profile.sensor_range
+    outside = ~((samples.distances >= lo) & (samples.distances <= hi))
+    if not outside.any():
+        return samples, ()
+    warnings = list(samples.warnings)
+    for i in np.flatnonzero(outside):
+        warnings.append(f"{_where(samples, int(i))}: Dm = {samples.distances[i] * 1e3:g} mm is outside the sensor's "
+                        f"range [{lo * 1e3:g}, {hi * 1e3:g}] mm (sensor.range_mm); row excluded")
+    kept = samples.subset(~outside)
+    kept.warnings = warnings
+    return kept, tuple(int(row) for row in samples.rows[outside])

@@ -13,16 +13,18 @@ Files hold metres and radians except where a key's name says otherwise
 
 from __future__ import annotations
 
+import math
+import re
 import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Generic, TypeVar, overload
 
 import numpy as np
-import tomli_w
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError
+from .files import atomic_write
 from .plane import Plate
 from .schema import (
     DEGREES,
@@ -138,6 +140,9 @@ class CalibrationSection(Record):
     improvement_limit : float
     outlier_sigma : float
     eliminate_outliers : bool
+    max_std_counts : float
+        A calibrated joint whose zero reference has a larger standard
+        deviation (counts) fails the result (`planecal_core.quality`).
     """
 
     joints: tuple[int, ...] = key(Kind.INTEGERS, (None,), default=[2, 3, 4, 5], check=_joint_list)
@@ -145,6 +150,7 @@ class CalibrationSection(Record):
     improvement_limit: float = key(Kind.NUMBER, default=1e-10, check=nonnegative)
     outlier_sigma: float = key(Kind.NUMBER, default=4.0, check=positive)
     eliminate_outliers: bool = key(Kind.BOOLEAN, default=True)
+    max_std_counts: float = key(Kind.NUMBER, default=100.0, check=positive)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -204,6 +210,39 @@ class CollisionSection(Record):
     margin: float = key(Kind.NUMBER, default=0.005, check=nonnegative)
 
 
+@dataclass(frozen=True, kw_only=True)
+class ProvenanceSection(Record):
+    """``[provenance]``: where a calibrated profile's values come from (written by ``planecal calibrate``).
+
+    Attributes
+    ----------
+    samples : str
+        The sample file calibrated.
+    samples_sha256 : str
+        Its SHA-256, hex.
+    date : str
+        When it was calibrated, UTC, ISO 8601.
+    planecal_version : str
+    rms_mm : float or None
+        Residual rms of the fit, mm.
+    joints : tuple of int or None
+        The calibrated joints with a standard deviation ...
+    std_counts : ndarray, shape (n,), or None
+        ... and the standard deviation of each one's zero reference, counts.
+    quality : str
+        ``ok``, ``warnings`` or ``failed`` (saved with ``--force``).
+    """
+
+    samples: str = key(Kind.STRING, default="")
+    samples_sha256: str = key(Kind.STRING, default="")
+    date: str = key(Kind.STRING, default="")
+    planecal_version: str = key(Kind.STRING, default="")
+    rms_mm: float | None = key(Kind.NUMBER, default=None)
+    joints: tuple[int, ...] | None = key(Kind.INTEGERS, (None,), default=None, check=_joint_list)
+    std_counts: NDArray[np.float64] | None = key(Kind.ARRAY, (None,), default=None)
+    quality: str = key(Kind.STRING, default="")
+
+
 class _Forward(Generic[T]):
     """A read-only attribute of the profile that is a section's: ``profile.zero`` is ``profile.encoder.zero``."""
 
@@ -243,6 +282,8 @@ class Profile(Record):
     sampling : SamplingSection
     connection : ConnectionSection
     collision : CollisionSection
+    provenance : ProvenanceSection
+        Empty but for a calibrated profile saved by ``planecal calibrate``.
     path : Path or None
         The file it was loaded from.
     """
@@ -255,6 +296,7 @@ class Profile(Record):
     sampling: SamplingSection = section(SamplingSection, required=False)
     connection: ConnectionSection = section(ConnectionSection, required=False)
     collision: CollisionSection = section(CollisionSection, required=False)
+    provenance: ProvenanceSection = section(ProvenanceSection, required=False)
     path: Path | None = None
 
     name = _Forward[str]("robot", "name")
@@ -288,7 +330,7 @@ class Profile(Record):
         Returns
         -------
         Profile
-            With no `path`: it is not the file's any more.
+            With no `path` and an empty `provenance`: it is not the file's any more.
         """
         calibration = self.calibration if joints is None else replace(self.calibration, joints=tuple(joints))
         return replace(
@@ -298,6 +340,7 @@ class Profile(Record):
                            phi=np.asarray(sensor_phi, dtype=float)),
             planes=tuple(plate.on_plane(n) for plate, n in zip(self.planes, np.asarray(n_tildes), strict=True)),
             calibration=calibration,
+            provenance=ProvenanceSection(),
             path=None,
         )
 
@@ -365,17 +408,121 @@ def dict_from_profile(profile: Profile) -> dict[str, Any]:
     return record_table(profile)
 
 
-def save_profile(profile: Profile, path: str | Path) -> None:
-    """Write a profile as TOML (tomli-w), in the schema `load_profile` reads.
+#: A float within this share of a decimal of at most `SHORT_DIGITS` significant digits is written
+#: as that decimal: float noise goes (``-125.00000000000001`` is ``-125.0``, ``0.30000000000000004``
+#: is ``0.3``); any other float is written exactly (Python's shortest repr).
+FLOAT_RTOL = 1e-12
+SHORT_DIGITS = 10
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def format_float(value: float) -> str:
+    """A finite `value` as a TOML float without float noise (``1.0``, ``2.5e-05``), within `FLOAT_RTOL` of it."""
+    if not math.isfinite(value):
+        raise ValueError(f"{value!r} is not a finite number")
+    for digits in range(1, SHORT_DIGITS + 1):
+        text = f"{value:.{digits}g}"
+        if abs(float(text) - value) <= FLOAT_RTOL * abs(value):
+            # repr of the rounded value: Python's shortest form, which TOML reads ("1e-05", "125.0").
+            return repr(float(text))
+    return repr(value)
+
+
+def _string(text: str) -> str:
+    """A TOML basic string."""
+    escapes = {"\\": "\\\\", '"': '\\"', "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
+    out = []
+    for ch in text:
+        if ch in escapes:
+            out.append(escapes[ch])
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04X}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
+def _key(name: str) -> str:
+    return name if _BARE_KEY.fullmatch(name) else _string(name)
+
+
+def _value(value: Any, where: str) -> str:
+    """One TOML value: a matrix (list of lists) or a list of tables gets one row per line."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        try:
+            return format_float(value)
+        except ValueError:
+            raise InputError(f"{where}: cannot write {value!r} (not a finite number)") from None
+    if isinstance(value, str):
+        return _string(value)
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{_key(k)} = {_value(v, f'{where}.{k}')}" for k, v in value.items()) + " }"
+    if isinstance(value, list):
+        items = [_value(v, f"{where}[{i}]") for i, v in enumerate(value)]
+        if value and all(isinstance(v, (list, dict)) for v in value):
+            return "[\n" + "".join(f"    {item},\n" for item in items) + "]"
+        return "[" + ", ".join(items) + "]"
+    raise TypeError(f"{where}: no TOML for {type(value).__name__}")
+
+
+def toml_text(document: dict[str, Any], header: str = "") -> str:
+    """A profile document as TOML: top-level keys, then one ``[section]`` or ``[[section]]`` per table.
+
+    Matrices keep one row per line; floats have no noise (`format_float`);
+    an empty section is left out (reading gives back its defaults).
+
+    Parameters
+    ----------
+    document : dict
+        As `dict_from_profile` gives it.
+    header : str
+        Comment lines (without ``#``) at the top.
+    """
+    lines = [f"# {line}".rstrip() for line in header.splitlines()]
+    tables = {k: v for k, v in document.items() if isinstance(v, dict)}
+    arrays = {k: v for k, v in document.items() if isinstance(v, list) and v and all(isinstance(t, dict) for t in v)}
+    for name, value in document.items():
+        if name not in tables and name not in arrays:
+            lines.append(f"{_key(name)} = {_value(value, name)}")
+    for name, value in document.items():
+        if name in tables and tables[name]:
+            lines += ["", f"[{_key(name)}]"] + [f"{_key(k)} = {_value(v, f'{name}.{k}')}" for k, v in value.items()]
+        elif name in arrays:
+            for i, table in enumerate(arrays[name]):
+                lines += ["", f"[[{_key(name)}]]"] + [f"{_key(k)} = {_value(v, f'{name}[{i}].{k}')}"
+                                                      for k, v in table.items()]
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def save_profile(profile: Profile, path: str | Path, *, overwrite: bool = False, backup: bool = True) -> Path | None:
+    """Write a profile as TOML, in the schema `load_profile` reads (`toml_text`, `files.atomic_write`).
 
     Parameters
     ----------
     profile : Profile
     path : str or Path
+    overwrite : bool
+        Replace an existing file (otherwise that is an error).
+    backup : bool
+        Keep the file replaced as ``path.bak`` (`files.backup_path`).
+
+    Returns
+    -------
+    Path or None
+        The backup written, if any.
+
+    Raises
+    ------
+    InputError
+        The file exists and `overwrite` is not given, or it cannot be written
+        (the target is then unchanged).
     """
-    path = Path(path)
-    text = f"# planecal profile: {profile.name}\n" + tomli_w.dumps(dict_from_profile(profile))
-    try:
-        path.write_text(text, encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot write profile: {exc.strerror or exc}") from None
+    header = f"planecal profile: {profile.name}"
+    if profile.provenance.samples:
+        header += f"\ncalibrated from {profile.provenance.samples} on {profile.provenance.date} (see [provenance])"
+    text = toml_text(dict_from_profile(profile), header)
+    return atomic_write(path, text, what="profile", overwrite=overwrite, backup=backup)
