@@ -174,6 +174,8 @@ def assess(result: CalibrationResult, profile: Profile | None = None) -> Quality
             continue
         std = float(std_counts[j - 1])
         if not np.isfinite(std):
+            if n_used <= n_free:
+                continue  # the degrees-of-freedom gate says it
             failed.append(Gate(GateKind.JOINT_STD, f"joint {j}: no standard deviation (no degrees of freedom)"))
         elif std > limit:
             failed.append(Gate(GateKind.JOINT_STD, f"joint {j}: std {std:.3g} counts is above the limit of "

@@ -1,10 +1,16 @@
-"""``planecal calibrate``: identify joint offsets from a sample file."""
+"""``planecal calibrate``: identify joint offsets from a sample file.
+
+Exit status 0 only for a converged fit that passes its quality gates
+(`planecal_core.quality`); 1, with the reasons on one line, for any other
+fit; 2 for input that cannot be used (a target profile that exists without
+``--overwrite`` is refused before the fit). ``--save-profile`` writes only
+an accepted result, unless ``--force``.
+"""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 from pathlib import Path
 
@@ -16,6 +22,7 @@ from ..workflows import (
     options,
     save_calibrated_profile,
 )
+from ..workflows.calibrate import check_save_target
 from ._args import arg, joint_list
 
 
@@ -25,7 +32,12 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("samples", type=Path, help="sample file (text or .csv)")
     p.add_argument("--profile", required=True, help="robot and cell profile (TOML), or a packaged one by name")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
-    p.add_argument("--save-profile", type=Path, metavar="OUT.toml", help="write the calibrated profile")
+    p.add_argument("--save-profile", type=Path, metavar="OUT.toml",
+                   help="write the calibrated profile (only a result that passes its quality gates)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="let --save-profile replace an existing file (keeping it as OUT.toml.bak)")
+    p.add_argument("--force", action="store_true",
+                   help="let --save-profile write a result that did not converge or failed a quality gate")
     p.add_argument("--joints", type=joint_list, help="1-based joints to calibrate, e.g. 2,3,4,5 (default: profile)")
     # The solver options are left out of the namespace unless given: the
     # profile's [calibration] holds the defaults.
@@ -47,21 +59,24 @@ def overrides(args: argparse.Namespace) -> SolverOverrides:
 
 def run(args: argparse.Namespace) -> int:
     """Calibrate, print the tables or the JSON, save the profile; the exit status."""
+    if args.save_profile is not None:
+        check_save_target(args.save_profile, args.overwrite)
     outcome = calibrate_file(CalibrateRequest(open_profile(args.profile), args.samples, args.joints,
                                               overrides=overrides(args)))
-    saved = args.save_profile is not None and outcome.success
-    if saved:
-        save_calibrated_profile(outcome, args.save_profile)
+    save = args.save_profile is not None and (outcome.accepted or args.force)
+    backup = save_calibrated_profile(outcome, args.save_profile, overwrite=args.overwrite, force=args.force) \
+        if save else None
     if args.json:
-        json.dump(outcome.to_dict(), sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        sys.stdout.write(outcome.to_json() + "\n")
     else:
         for warning in outcome.warnings:
             print(f"warning: {warning}", file=sys.stderr)
         print(outcome.text())
-        if saved:
-            print(f"\nCalibrated profile written to {args.save_profile}")
-    if not outcome.success:
-        print(f"planecal calibrate: {outcome.reason}", file=sys.stderr)
+        if save:
+            kept = f" (the previous file kept as {backup})" if backup is not None else ""
+            print(f"\nCalibrated profile written to {args.save_profile}{kept}")
+    if not outcome.accepted:
+        unsaved = "; profile not saved (--force saves it)" if args.save_profile is not None and not save else ""
+        print(f"planecal calibrate: {outcome.refusal()}{unsaved}", file=sys.stderr)
         return 1
     return 0

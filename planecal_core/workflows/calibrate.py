@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, fields, replace
+from datetime import UTC, datetime
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from ..calibration import CalibrationResult, calibrate, solver_options
-from ..errors import FitError
-from ..profile import save_profile
+from ..errors import FitError, InputError
+from ..files import dumps_json
+from ..model import ParameterKind
+from ..profile import ProvenanceSection, save_profile
+from ..quality import Quality
 from ..report_text import calibration_tables
 from ..samples import load_samples
 from ..solver import SolverOptions
@@ -91,10 +99,13 @@ class CalibrationOutcome:
     request : CalibrateRequest
     result : CalibrationResult
         The fit; ``result.samples`` holds every sample loaded.
+    samples_sha256 : str or None
+        SHA-256 (hex) of the sample file as it was read (None: read it when saving).
     """
 
     request: CalibrateRequest
     result: CalibrationResult
+    samples_sha256: str | None = None
 
     @property
     def samples(self) -> SampleSet:
@@ -110,6 +121,22 @@ class CalibrationOutcome:
         return self.result.reason
 
     @property
+    def quality(self) -> Quality:
+        """The quality gates' findings."""
+        return self.result.quality
+
+    @property
+    def accepted(self) -> bool:
+        """Converged and through every quality gate: the zero references may go into the controller."""
+        return self.result.accepted
+
+    def refusal(self) -> str:
+        """Why the result is not accepted, as one line ("" when it is)."""
+        if self.accepted:
+            return ""
+        return "result not accepted: " + (self.quality.reason() or self.reason)
+
+    @property
     def warnings(self) -> tuple[str, ...]:
         """The sample file's warnings and one per unidentifiable parameter."""
         return self.result.warnings
@@ -121,6 +148,10 @@ class CalibrationOutcome:
     def to_dict(self) -> dict[str, Any]:
         """The JSON object of ``planecal calibrate --json``."""
         return self.result.to_dict()
+
+    def to_json(self) -> str:
+        """`to_dict` as JSON text, ``null`` for every number that is not finite."""
+        return dumps_json(self.to_dict())
 
 
 def fit_samples(request: CalibrateRequest, samples: SampleSet) -> CalibrationOutcome:
@@ -150,28 +181,104 @@ def calibrate_file(request: CalibrateRequest) -> CalibrationOutcome:
     FitError
         Samples that cannot be fitted at all (too few, a beam pointing away from its plate).
     """
-    return fit_samples(request, load_samples(request.samples, request.profile))
+    digest = sha256_of(request.samples)
+    return replace(fit_samples(request, load_samples(request.samples, request.profile)), samples_sha256=digest)
 
 
-def save_calibrated_profile(outcome: CalibrationOutcome, path: str | Path) -> Path:
-    """Write the calibrated profile of a successful outcome.
+def sha256_of(path: Path) -> str:
+    """SHA-256 (hex) of a file's bytes.
+
+    Raises
+    ------
+    InputError
+        The file cannot be read.
+    """
+    digest = hashlib.sha256()
+    try:
+        with open(path, "rb") as stream:
+            for block in iter(lambda: stream.read(1 << 20), b""):
+                digest.update(block)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read sample file: {exc.strerror or exc}") from None
+    return digest.hexdigest()
+
+
+def planecal_version() -> str:
+    """The installed planecal's version ("unknown" when it is not installed)."""
+    try:
+        return version("planecal")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def provenance(outcome: CalibrationOutcome) -> ProvenanceSection:
+    """Where `outcome`'s calibrated profile comes from: its sample file and hash, the date, the fit's figures."""
+    result = outcome.result
+    joints = [int(p.joint or 0) for p in result.layout.of_kind(ParameterKind.JOINT_OFFSET)]
+    std = result.encoder_zero_std
+    with_std = [j for j in joints if np.isfinite(std[j - 1])]
+    rms_mm, _ = result.residual_stats()
+    return ProvenanceSection(
+        samples=str(outcome.request.samples.resolve()),
+        samples_sha256=outcome.samples_sha256 or sha256_of(outcome.request.samples),
+        date=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        planecal_version=planecal_version(),
+        rms_mm=rms_mm if np.isfinite(rms_mm) else None,
+        joints=tuple(with_std),
+        std_counts=std[[j - 1 for j in with_std]],
+        quality=result.quality.status.value,
+    )
+
+
+def check_save_target(path: str | Path, overwrite: bool = False) -> None:
+    """Refuse, before any fit, a profile target that exists (without `overwrite`) or whose folder does not.
+
+    Raises
+    ------
+    InputError
+        Naming the file.
+    """
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise InputError(f"{path}: cannot write profile: folder {path.parent} does not exist")
+    if path.exists() and not overwrite:
+        raise InputError(f"{path}: file exists (give --overwrite to replace it, a backup is kept; "
+                         "or choose another name)")
+
+
+def save_calibrated_profile(outcome: CalibrationOutcome, path: str | Path, *, overwrite: bool = False,
+                            force: bool = False) -> Path | None:
+    """Write the calibrated profile of an accepted outcome, with its ``[provenance]``.
+
+    Parameters
+    ----------
+    outcome : CalibrationOutcome
+    path : str or Path
+    overwrite : bool
+        Replace an existing file, keeping it as ``path.bak``.
+    force : bool
+        Save a result that is not accepted (not converged, or failing a
+        quality gate); its provenance says ``quality = "failed"``.
 
     Returns
     -------
-    Path
+    Path or None
+        The backup of the file replaced, if any.
 
     Raises
     ------
     FitError
-        The fit did not succeed: there is nothing to save.
+        The result is not accepted and `force` is not given: nothing is written.
     InputError
-        The file cannot be written.
+        The file exists (without `overwrite`) or cannot be written.
     """
-    if not outcome.success:
-        raise FitError(f"nothing to save: {outcome.reason}")
-    save_profile(outcome.result.calibrated_profile, path)
-    return Path(path)
+    if not outcome.accepted and not force:
+        raise FitError(f"profile not saved: {outcome.refusal()} (--force saves it anyway)")
+    check_save_target(path, overwrite)
+    profile = replace(outcome.result.calibrated_profile, provenance=provenance(outcome))
+    return save_profile(profile, path, overwrite=overwrite, backup=True)
 
 
-__all__ = ["CalibrateRequest", "CalibrationOutcome", "SolverOverrides", "calibrate_file", "fit_samples",
-           "outlier_threshold", "save_calibrated_profile"]
+__all__ = ["CalibrateRequest", "CalibrationOutcome", "SolverOverrides", "calibrate_file", "check_save_target",
+           "fit_samples", "outlier_threshold", "planecal_version", "provenance", "save_calibrated_profile",
+           "sha256_of"]

@@ -261,10 +261,10 @@ class OptimizationScreen(SessionScreen):
     def _show_calibration(self, outcome: CalibrationOutcome) -> None:
         self.query_one("#run", Button).disabled = False
         self._show(outcome)
-        if outcome.success:
+        if outcome.accepted:
             self._say(f"Optimized on {outcome.samples.path}. Save the calibrated profile with ctrl+s.")
         else:
-            self._say(f"{outcome.samples.path}: {outcome.reason}", error=True)
+            self._say(f"{outcome.samples.path}: {outcome.refusal()}", error=True)
 
     @on(OptimizationFailed)
     def _optimization_failed(self, message: OptimizationFailed) -> None:
@@ -274,8 +274,8 @@ class OptimizationScreen(SessionScreen):
     def action_save(self) -> None:
         """Save the calibrated profile (asks for the file)."""
         outcome = self.outcome
-        if outcome is None or not outcome.success:
-            self._say("Nothing to save: run a successful optimization first.", error=True)
+        if outcome is None or not outcome.accepted:
+            self._say("Nothing to save: run an optimization that passes its quality gates first.", error=True)
             return
         source = outcome.request.profile.path
         stem = source.stem if source is not None else "profile"
@@ -371,7 +371,7 @@ class OptimizationScreen(SessionScreen):
         self.query_one(ResultSummary).show(result)
         self.query_one(ParameterTable).show(result)
         self.query_one(ZeroTable).show(result)
-        self.query_one("#save", Button).disabled = result is None or not result.success
+        self.query_one("#save", Button).disabled = result is None or not result.accepted
         for plot_id in ("plot-distances", "plot-convergence", "plot-initial", "plot-updated"):
             self.query_one(f"#{plot_id}", PlotView).show(None)
         if result is None:
