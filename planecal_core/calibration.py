@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .files import json_ready
 from .model import ParameterKind, ParameterLayout
 from .plane import point_normal_from_n_tilde
 from .quality import Quality, assess
@@ -156,7 +157,7 @@ class CalibrationResult(Fit):
         return float(np.sqrt(np.mean(r**2)) * 1e3), float(np.max(np.abs(r)) * 1e3)
 
     def to_dict(self) -> dict[str, Any]:
-        """The result as the JSON object of ``planecal calibrate --json``."""
+        """The result as the JSON object of ``planecal calibrate --json``: plain values, None for every NaN or inf."""
         rms, mx = self.residual_stats()
         rms0, mx0 = self.residual_stats(initial=True)
         planes = []
@@ -168,7 +169,7 @@ class CalibrationResult(Fit):
                 "point": self.calibrated_profile.planes[k].point.tolist(),
                 "closest_point": point.tolist(),
             })
-        return {
+        return json_ready({
             "success": self.accepted,
             "converged": self.converged,
             "reason": self.reason,
@@ -208,7 +209,7 @@ class CalibrationResult(Fit):
             "unidentifiable": [u.name for u in self.unidentifiable],
             "unidentifiable_details": [u.message() for u in self.unidentifiable],
             "history": [h.to_dict() for h in self.history],
-        }
+        })
 
 
 def calibrate(

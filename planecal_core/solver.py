@@ -685,7 +685,8 @@ def identify(
     its own `max_iterations`. The final fit and its covariance are plain least
     squares on the samples kept. A sample whose beam misses its plane in the
     initial model is an outlier too, unless that is most of them. Without
-    elimination every sample is fitted by plain least squares.
+    elimination every sample is fitted by plain least squares; with fewer
+    samples than twice the free parameters there is no robust start.
 
     Parameters
     ----------
@@ -733,7 +734,9 @@ def identify(
                         "parameters; raise the outlier threshold or take more samples")
 
     used = valid
-    if options.eliminate_outliers:
+    # With fewer samples than twice the parameters a sample cannot be told from the fit (one dropped
+    # leaves too few degrees of freedom to notice what it did), and the quality gates fail such a fit.
+    if options.eliminate_outliers and valid.sum() >= 2 * n_free:
         used = problem.robust_start()
         removed = len(distances) - int(used.sum())
         problem.history[-1] = replace(problem.history[-1], outliers_removed=removed)

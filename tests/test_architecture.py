@@ -21,7 +21,8 @@ from tests.support.paths import ROOT
 PACKAGES = ("planecal_core", "planecal_tui")
 #: The model and the solver (docs/architecture.md: layers 1 and 2).
 MODEL = tuple(f"planecal_core.{name}" for name in
-              ("transforms", "kinematics", "encoder", "sensor", "plane", "model", "ik", "solver", "calibration"))
+              ("transforms", "kinematics", "encoder", "sensor", "plane", "model", "ik", "solver", "quality",
+               "calibration"))
 #: The file formats: documents read and written, and where they are found.
 FILES = tuple(f"planecal_core.{name}" for name in ("profile", "samples", "truth", "schema", "profile_search"))
 #: What a model function may name in its annotations only: the things it is handed.
@@ -212,10 +213,12 @@ RULES = [
     Rule("the model and the solver are the bottom layers: no cell, no analysis, no front end",
          MODEL, ("planecal_core.hal", "planecal_core.sim", "planecal_core.sampling", "planecal_core.analysis",
                  "planecal_core.workflows", "planecal_core.cli", "planecal_core.report_text")),
-    Rule("the model is below the solver", MODEL, ("planecal_core.solver", "planecal_core.calibration"),
-         exempt=("planecal_core.solver", "planecal_core.calibration")),
+    Rule("the model is below the solver", MODEL,
+         ("planecal_core.solver", "planecal_core.quality", "planecal_core.calibration"),
+         exempt=("planecal_core.solver", "planecal_core.quality", "planecal_core.calibration")),
     Rule("the file formats sit beside the model: no solver, no cell, no analysis, no front end", FILES,
-         ("planecal_core.solver", "planecal_core.calibration", "planecal_core.hal", "planecal_core.sim",
+         ("planecal_core.solver", "planecal_core.quality", "planecal_core.calibration", "planecal_core.hal",
+          "planecal_core.sim",
           "planecal_core.sampling", "planecal_core.analysis", "planecal_core.workflows", "planecal_core.cli",
           "planecal_core.report_text")),
     Rule("sampling never imports sim (plate geometry is plane.Plate)", ("planecal_core.sampling",),

@@ -7,7 +7,14 @@ import pytest
 from planecal_core import calibrate, load_profile, save_profile
 from planecal_core.errors import InputError
 from planecal_core.plane import n_tilde_from_point_normal
-from planecal_core.profile import SamplingSection, dict_from_profile, profile_from_dict
+from planecal_core.profile import (
+    ProvenanceSection,
+    SamplingSection,
+    dict_from_profile,
+    format_float,
+    profile_from_dict,
+    toml_text,
+)
 from tests.support.paths import PROFILES
 from tests.support.synthetic import make_samples, make_truth
 
@@ -236,3 +243,59 @@ def test_a_profile_needs_its_sections_and_a_plane():
     data["plane"] = []
     with pytest.raises(InputError, match=r"^p: sensor: missing section; plane: expected one or more tables"):
         profile_from_dict(data, "p")
+
+
+@pytest.mark.parametrize("value,text", [
+    (-125.00000000000001, "-125.0"), (0.1 + 0.2, "0.3"), (1e-10, "1e-10"), (0.0, "0.0"), (5, "5.0"),
+    (1.5707963267948966, "1.5707963267948966"), (8388679.291467793, "8388679.291467793"), (2.5e-05, "2.5e-05"),
+])
+def test_floats_are_written_without_noise_and_read_back_within_1e12(value, text):
+    assert format_float(value) == text
+    assert tomllib.loads(f"x = {text}")["x"] == pytest.approx(value, rel=1e-12, abs=0)
+
+
+def test_a_non_finite_value_is_not_written(tmp_path, mc70):
+    bad = dataclasses.replace(mc70, calibration=dataclasses.replace(mc70.calibration, outlier_sigma=float("inf")))
+    with pytest.raises(InputError, match=r"calibration.outlier_sigma: cannot write inf \(not a finite number\)"):
+        save_profile(bad, tmp_path / "bad.toml")
+    assert not (tmp_path / "bad.toml").exists()
+
+
+def test_matrices_keep_one_row_per_line_and_strings_are_escaped():
+    text = toml_text({"encoder": {"coupling": [[1.0, 0.0], [0.5, 1.0]], "gain": [1.0, 2.0]},
+                      "robot": {"name": 'say "hi"\\ \t\x7f'}, "plane": [{"name": "a"}, {"name": "b"}]}, "head")
+    assert text == ('# head\n\n[encoder]\ncoupling = [\n    [1.0, 0.0],\n    [0.5, 1.0],\n]\ngain = [1.0, 2.0]\n\n'
+                    '[robot]\nname = "say \\"hi\\"\\\\ \\t\\u007F"\n\n[[plane]]\nname = "a"\n\n[[plane]]\nname = "b"\n')
+    assert tomllib.loads(text)["robot"]["name"] == 'say "hi"\\ \t\x7f'
+
+
+def test_a_saved_calibrated_profile_with_provenance_round_trips(tmp_path, mc70):
+    rng = np.random.default_rng(24)
+    result = calibrate(mc70, make_samples(mc70, make_truth(mc70, rng), rng, 60))
+    provenance = ProvenanceSection(samples="/data/run 1.txt", samples_sha256="ab" * 32, date="2026-01-02T03:04:05Z",
+                                   planecal_version="0.1.0", rms_mm=0.002, joints=(2, 3, 4, 5),
+                                   std_counts=[2.5, 0.8, 0.3, 0.6], quality="ok")
+    profile = dataclasses.replace(result.calibrated_profile, provenance=provenance)
+    path = tmp_path / "calibrated.toml"
+    assert save_profile(profile, path) is None
+    loaded = load_profile(path)
+    assert loaded.provenance.samples == "/data/run 1.txt" and loaded.provenance.joints == (2, 3, 4, 5)
+    np.testing.assert_array_equal(loaded.provenance.std_counts, [2.5, 0.8, 0.3, 0.6])
+    np.testing.assert_allclose(loaded.zero, profile.zero, rtol=1e-12)
+    np.testing.assert_allclose(loaded.coupling, profile.coupling, rtol=1e-12)
+    # A profile calibrated again starts without the old provenance.
+    again = loaded.with_calibration(loaded.zero, loaded.sensor_origin, loaded.sensor_phi,
+                                    [p.n_tilde for p in loaded.planes])
+    assert again.provenance == ProvenanceSection()
+    assert "[provenance]" not in toml_text(dict_from_profile(again))
+
+
+def test_saving_never_replaces_a_file_unasked_and_keeps_a_backup(tmp_path, mc70):
+    path = tmp_path / "profile.toml"
+    path.write_text("# mine\n")
+    with pytest.raises(InputError, match="profile.toml: file exists"):
+        save_profile(mc70, path)
+    assert path.read_text() == "# mine\n"
+    backup = save_profile(mc70, path, overwrite=True)
+    assert backup == tmp_path / "profile.toml.bak" and backup.read_text() == "# mine\n"
+    assert load_profile(path).name == mc70.name

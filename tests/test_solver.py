@@ -70,7 +70,7 @@ def test_joints_1_and_6_are_named_unidentifiable_on_one_plane(mc70):
     by_name = {p["name"]: p for p in data["parameters"]}
     assert by_name["joint1"]["std"] is None and by_name["joint6"]["std"] is None
     assert data["encoder_zero_counts"][0] == mc70.zero[0]
-    assert data["encoder_zero_std_counts"][5] == 0
+    assert data["encoder_zero_std_counts"][0] is None and data["encoder_zero_std_counts"][5] is None
     # The identifiable joints are still recovered.
     true_zero = truth.encoder_zero
     for j in (2, 3, 4, 5):
