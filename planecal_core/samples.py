@@ -18,7 +18,9 @@ comments (``planecal plan --out``, ``planecal sample --poses``).
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import fcntl
 import io
 import os
 from collections.abc import Iterable, Sequence
@@ -421,8 +423,15 @@ def header_line(is_csv: bool = False) -> str:
 class SampleWriter:
     """Appends samples to a file, each one on disk before `append` returns.
 
-    A run that dies leaves every completed row; ``resume=True`` continues an
-    existing file (a torn last line, if any, is cut off).
+    The file is opened, and locked (``flock``, exclusive) for as long as the
+    writer is open, when the writer is made: a second writer on the same file,
+    in this process or another, is refused at once, so a run checks its file
+    before anything moves and two runs never write into one file. A run that
+    dies leaves every completed row; ``resume=True`` continues an existing
+    file: a torn last line (a killed writer's), if any, is cut off first, and
+    `rows_before` counts the rows after the cut. A new file gets its header
+    with the first sample; a writer closed before any sample removes the
+    file it created.
 
     Parameters
     ----------
@@ -431,6 +440,20 @@ class SampleWriter:
         Append to an existing file instead of refusing to overwrite it.
     comments : list of str
         Lines written as ``# ...`` after the header of a new file.
+
+    Attributes
+    ----------
+    rows_before : int
+        Data rows (bad reads included) already in a resumed file.
+    warnings : list of str
+        What the writer did to a resumed file (a torn line cut), naming it.
+
+    Raises
+    ------
+    InputError
+        A folder that does not exist, a file that cannot be written, an
+        existing file without `resume`, a resumed file that is not a sample
+        file, or a file another writer holds.
     """
 
     def __init__(self, path: str | Path, resume: bool = False, comments: Iterable[str] = ()) -> None:
@@ -438,22 +461,67 @@ class SampleWriter:
         self.is_csv = self.path.suffix.lower() == ".csv"
         self.rows_before = 0
         self.with_plane = True
-        exists = self.path.exists() and self.path.stat().st_size > 0
-        if exists and not resume:
-            raise InputError(f"{self.path}: file exists (use resume to continue it, or choose another name)")
-        if exists:
-            self._mend_last_line()
-            existing = load_samples(self.path)
-            self.rows_before = len(existing) + existing.bad_reads
-            self.with_plane = self._has_plane_column()
+        self.warnings: list[str] = []
+        self._header: str | None = None
+        self._created = False
+        self._wrote = False
+        self._fd: int | None = self._open_locked()
         try:
-            self._fd: int | None = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise InputError(f"{self.path}: cannot write sample file: {exc.strerror}") from None
-        if not exists:
-            self._write(header_line(self.is_csv) + "".join(f"# {c}\n" for c in comments))
+            exists = os.fstat(self._fd).st_size > 0
+            if exists and not resume:
+                raise InputError(f"{self.path}: file exists (use resume to continue it, or choose another name)")
+            if exists:
+                self._mend_last_line(self._fd)
+                existing = load_samples(self.path)
+                self.rows_before = len(existing) + existing.bad_reads
+                self.with_plane = self._has_plane_column()
+        except BaseException:
+            self.close()
+            raise
+        # Written with the first sample: a run that never samples leaves no file behind.
+        self._header = None if exists else header_line(self.is_csv) + "".join(
+            f"# {c}\n" for c in comments)
 
-    def _mend_last_line(self) -> None:
+    def _open_locked(self) -> int:
+        """The file's descriptor, opened for appending and locked; created when missing."""
+        folder = self.path.parent
+        if not folder.is_dir():
+            raise InputError(f"{self.path}: cannot write sample file: folder {folder} does not exist")
+        flags = os.O_RDWR | os.O_APPEND | os.O_CLOEXEC
+        for _ in range(3):
+            try:
+                try:
+                    fd = os.open(self.path, flags | os.O_CREAT | os.O_EXCL, 0o644)
+                    created = True
+                except FileExistsError:
+                    fd = os.open(self.path, flags)
+                    created = False
+            except FileNotFoundError:
+                continue  # removed between the two opens: try again
+            except OSError as exc:
+                raise InputError(f"{self.path}: cannot write sample file: {exc.strerror or exc}") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                raise InputError(f"{self.path}: in use by another sampling run (the file is locked); wait for it "
+                                 "to end, or choose another file") from None
+            except OSError as exc:
+                os.close(fd)
+                raise InputError(f"{self.path}: cannot lock sample file: {exc.strerror or exc}") from None
+            # The writer that held the lock may have removed the file (it wrote nothing into it):
+            # a lock on a removed file guards nothing.
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(self.path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                self._created = created
+                return fd
+            os.close(fd)
+        raise InputError(f"{self.path}: cannot lock sample file: it keeps being replaced")
+
+    def _mend_last_line(self, fd: int) -> None:
         """End the file with a newline, cutting a last row torn by a killed writer."""
         data = self.path.read_bytes()
         if data.endswith(b"\n"):
@@ -461,11 +529,13 @@ class SampleWriter:
         try:
             samples_from_text(data.decode("utf-8") + "\n", self.path)
         except (InputError, UnicodeDecodeError):
-            with open(self.path, "r+b") as f:
-                f.truncate(data.rfind(b"\n") + 1)
+            keep = data.rfind(b"\n") + 1
+            os.ftruncate(fd, keep)
+            os.fsync(fd)
+            line = data.count(b"\n") + 1
+            self.warnings.append(f"{self.path}:{line}: torn last line {data[keep:]!r} cut off")
         else:
-            with open(self.path, "ab") as f:
-                f.write(b"\n")
+            os.write(fd, b"\n")
 
     def _has_plane_column(self) -> bool:
         with open(self.path, encoding="utf-8") as f:
@@ -476,8 +546,11 @@ class SampleWriter:
 
     def _write(self, text: str) -> None:
         assert self._fd is not None, "write after close"
+        if self._header is not None:
+            text, self._header = self._header + text, None
         os.write(self._fd, text.encode("utf-8"))
         os.fsync(self._fd)
+        self._wrote = True
 
     def append(self, counts: Iterable[SupportsInt], distance_mm: float | None, plane: int = 1) -> None:
         """Write one sample (``distance_mm`` None or 0 for a bad read) and flush it."""
@@ -486,9 +559,15 @@ class SampleWriter:
         self._write(format_row(counts, distance_mm, plane if self.with_plane else None, self.is_csv))
 
     def close(self) -> None:
-        if self._fd is not None:
-            os.close(self._fd)
-            self._fd = None
+        """Close and unlock the file (removed when this writer created it and wrote nothing). Safe twice."""
+        if self._fd is None:
+            return
+        if self._created and not self._wrote:
+            # Still locked: a writer waiting on this file sees it gone and starts afresh.
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.path)
+        os.close(self._fd)
+        self._fd = None
 
     def __enter__(self) -> Self:
         return self

@@ -142,8 +142,9 @@ def run(args: argparse.Namespace) -> int:
                               period=args.cycle_ms / 1e3,
                               comments=(comment + ("" if args.poses is None else f", poses {args.poses}"),))
     check = check_sampling(request)
-    print_warnings(check.poses.warnings)
+    print_warnings(check.warnings)
     if check.complete:
+        check.close()
         print(f"{args.out}: already holds {check.skip} samples; nothing to do", file=sys.stderr)
         return 0
     # SIGTERM ends the run as Ctrl-C does: motion stopped, samples kept.

@@ -128,24 +128,26 @@ class SamplingRun:
     ----------
     cell : Cell
     plan : Plan
-    out : str or Path, optional
-        Sample file; required when the plan reads the laser.
+    out : str, Path or SampleWriter, optional
+        Sample file, or a writer already open on it (its file checked and
+        locked before anything moved; the run closes it); required when the
+        plan reads the laser.
     resume : bool
-        Append to an existing `out`.
+        Append to an existing `out` (a path).
     comments : list of str
-        Header comments of a new file.
+        Header comments of a new file (a path).
     laser_period : float, optional
         s between stable-read readings (default the motion loop's cycle).
 
     Raises
     ------
     InputError
-        A sampling plan without an output file.
+        A sampling plan without an output file, or a file `SampleWriter` refuses.
     PlanningError
         A plan made from another robot position.
     """
 
-    def __init__(self, cell: Cell, plan: Plan, out: str | Path | None = None, resume: bool = False,
+    def __init__(self, cell: Cell, plan: Plan, out: str | Path | SampleWriter | None = None, resume: bool = False,
                  comments: Iterable[str] = (), laser_period: float | None = None) -> None:
         if plan.reads_laser and out is None:
             raise InputError("a sampling plan needs an output file")
@@ -154,8 +156,11 @@ class SamplingRun:
             raise PlanningError("the plan was made from another robot position; generate it again")
         self.cell = cell
         self.plan = plan
-        self.writer = (SampleWriter(out, resume=resume, comments=comments)
-                       if plan.reads_laser and out is not None else None)
+        self.writer: SampleWriter | None = None
+        if isinstance(out, SampleWriter):
+            self.writer = out
+        elif plan.reads_laser and out is not None:
+            self.writer = SampleWriter(out, resume=resume, comments=comments)
         self.settings = cell.profile.sampling
         self.laser_period = cell.motion.period if laser_period is None else laser_period
         self.events: queue.Queue[RunEvent] = queue.Queue()
@@ -300,7 +305,8 @@ class RunOptions(TypedDict, total=False):
     laser_period: float | None
 
 
-def run_plan(cell: Cell, plan: Plan, out: str | Path | None = None, **options: Unpack[RunOptions]) -> SamplingRun:
+def run_plan(cell: Cell, plan: Plan, out: str | Path | SampleWriter | None = None,
+             **options: Unpack[RunOptions]) -> SamplingRun:
     """Start a `SamplingRun` of `plan` on `cell` and return it; `options` as `SamplingRun`'s."""
     return SamplingRun(cell, plan, out, **options).start()
 

@@ -22,6 +22,7 @@ a profile and a `RobotPosition`, so they run in a planner's process too),
 
 from __future__ import annotations
 
+import math
 import queue
 import threading
 from collections.abc import Iterator
@@ -32,7 +33,7 @@ from typing import TYPE_CHECKING, TypeVar
 
 from ..errors import DeviceError, InputError
 from ..hal import CYCLE, REPLY_TIMEOUT, Cell, CellSpec, open_cell
-from ..samples import PoseSet, load_poses, load_samples
+from ..samples import PoseSet, SampleWriter, load_poses, load_samples
 from ..sampling import (
     Plan,
     PlanKind,
@@ -260,43 +261,101 @@ class SamplingRequest:
 class SamplingCheck:
     """A `SamplingRequest` checked, before anything moves.
 
+    It holds the sample file open and locked (`writer`) until the session
+    that runs it ends, or `close`: no other run can write into the file
+    meanwhile.
+
     Attributes
     ----------
     request : SamplingRequest
     poses : CheckedPoses
     skip : int
-        Samples (bad reads included) already in a resumed file.
+        Samples (bad reads included) already in a resumed file, counted
+        after a torn last line was cut.
+    writer : SampleWriter or None
+        The file, open and locked until `close` (a check runs once).
     """
 
     request: SamplingRequest
     poses: CheckedPoses
     skip: int = 0
+    writer: SampleWriter | None = None
 
     @property
     def complete(self) -> bool:
         """The file already holds every sample asked for."""
         return self.skip >= self.poses.wanted
 
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """The pose file's, and what resuming did to the file (a torn last line cut)."""
+        return self.poses.warnings + tuple(self.writer.warnings if self.writer is not None else ())
+
+    def close(self) -> None:
+        """Release the file (a session does when it ends); safe to call twice."""
+        if self.writer is not None:
+            self.writer.close()
+
+    def __enter__(self) -> SamplingCheck:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _check_seed(seed: Seed) -> None:
+    values = seed if isinstance(seed, tuple) else (seed,)
+    if any(v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 0) for v in values):
+        raise InputError(f"seed: expected a whole number >= 0, got {seed!r}")
+
+
+def _check_timing(request: SamplingRequest) -> None:
+    if not (math.isfinite(request.period) and 0 < request.period <= CYCLE):
+        raise InputError(f"cycle: expected a period above 0 and at most {CYCLE * 1e3:g} ms, got "
+                         f"{request.period * 1e3:g} ms")
+    if not (math.isfinite(request.reply_timeout) and request.reply_timeout > 0):
+        raise InputError(f"reply timeout: expected a positive number of seconds, got {request.reply_timeout!r}")
+
 
 def check_sampling(request: SamplingRequest) -> SamplingCheck:
-    """Check a request: its poses, and its file (new, or resumed).
+    """Check a request, all of it, before anything opens or moves.
+
+    Its poses and seed, its timing, and its file: the folder exists, the file
+    can be written, is new (or, resumed, is a sample file: a torn last line is
+    cut) and no other run writes into it. The check holds the file locked:
+    run it (`start_sampling`) or `SamplingCheck.close` it.
 
     Raises
     ------
     InputError
-        Bad poses (`check_poses`), an existing file without `resume`, or a
-        resumed file that cannot be read.
+        Bad poses (`check_poses`), a negative seed, a cycle or reply timeout
+        that is not a positive time, a missing folder, a file that cannot be
+        written, an existing file without `resume`, a resumed file that is not
+        a sample file or has planes the profile lacks, or a file another run
+        is writing.
     """
+    _check_seed(request.poses.seed)
+    _check_timing(request)
     poses = check_poses(request.profile, request.poses)
-    out = request.out
-    exists = out.exists() and out.stat().st_size > 0
-    if exists and not request.resume:
-        raise InputError(f"{out}: file exists (use --resume to continue it, or choose another name)")
-    skip = 0
-    if exists:
-        existing = load_samples(out, request.profile)
-        skip = len(existing) + existing.bad_reads
-    return SamplingCheck(request, poses, skip)
+    writer = SampleWriter(request.out, resume=request.resume, comments=request.comments)
+    try:
+        if writer.rows_before:
+            _check_planes(request, writer)
+    except BaseException:
+        writer.close()
+        raise
+    return SamplingCheck(request, poses, writer.rows_before, writer)
+
+
+def _check_planes(request: SamplingRequest, writer: SampleWriter) -> None:
+    """A resumed file's planes are the profile's."""
+    n_planes = len(request.profile.planes)
+    existing = load_samples(request.out)
+    beyond = [(row, plane) for row, plane in zip(existing.rows, existing.planes) if plane >= n_planes]
+    if beyond:
+        row, plane = beyond[0]
+        raise InputError(f"{request.out}: data row {row}: plane {plane + 1}, but the profile has {n_planes} "
+                         "plane(s)")
 
 
 class SessionPhase(StrEnum):
@@ -486,6 +545,7 @@ class SamplingSession:
         except Exception as exc:  # a device, a plan or a bug: the caller is told, the cell is closed
             self._error = exc
         finally:
+            self.check.close()
             with self._lock:
                 self.phase = SessionPhase.FINISHED
             self._finished.set()
@@ -516,13 +576,11 @@ class SamplingSession:
             self._tell(SessionEventKind.NOTICE,
                        f"{len(plan)} poses, {plan.via_points} messages, about {plan.duration_s:.0f} s (readings "
                        f"{bias:+.1f} mm off the nominal model at the calibration position)")
-            self._follow(SessionPhase.SAMPLING, cell, plan, out=request.out, resume=request.resume or check.skip > 0,
-                         comments=request.comments)
+            self._follow(SessionPhase.SAMPLING, cell, plan, out=check.writer)
         finally:
             cell.close()
 
-    def _follow(self, phase: SessionPhase, cell: Cell, plan: Plan, out: Path | None = None, resume: bool = False,
-                comments: tuple[str, ...] = ()) -> bool:
+    def _follow(self, phase: SessionPhase, cell: Cell, plan: Plan, out: SampleWriter | None = None) -> bool:
         """Run `plan` to its end; False when stopped.
 
         Raises
@@ -533,7 +591,7 @@ class SamplingSession:
         with self._lock:
             if self._stop.is_set():
                 return False
-            run = run_plan(cell, plan, out, resume=resume, comments=comments)
+            run = run_plan(cell, plan, out)
             self.phase, self._run = phase, run
         self._tell(SessionEventKind.PHASE)
         while not run.join(FOLLOW_PERIOD):
