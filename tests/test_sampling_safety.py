@@ -1,0 +1,145 @@
+"""`planecal sample` checks everything before the robot moves: the file, its lock, the seed; resume mends a torn line."""
+
+import dataclasses
+import threading
+
+import numpy as np
+import pytest
+
+from planecal_core import SampleWriter, load_samples
+from planecal_core.cli import main
+from planecal_core.errors import InputError
+from planecal_core.hal import CellSpec
+from planecal_core.workflows import PoseRequest, SamplingRequest, SessionEventKind, check_sampling, start_sampling
+from planecal_core.workflows import sampling as sampling_workflow
+from tests.support.paths import MC70
+
+HOME = "8388608\t8388608\t8388608\t8388608\t8388608\t8388608"
+FAST = 0.001
+
+
+@pytest.fixture
+def no_motion(monkeypatch):
+    """The cell must not even open: every check comes first."""
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the cell was opened")
+
+    monkeypatch.setattr(sampling_workflow, "open_cell", refuse)
+
+
+def sample(out, *more):
+    return main(["sample", "--profile", str(MC70), "--count", "3", "--sim", "5", "--seed", "5", "--cycle-ms", "1",
+                 "--out", str(out), *more])
+
+
+def one_line(capsys):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    return err[0]
+
+
+def request(profile, out, count=3, resume=False, seed=5):
+    return SamplingRequest(profile, CellSpec.parse("sim:5"), out, PoseRequest(count, seed=seed), resume,
+                           period=FAST, reply_timeout=1.0)
+
+
+def test_an_output_in_a_missing_folder_is_refused_before_the_cell_opens(no_motion, tmp_path, capsys):
+    out = tmp_path / "no" / "such" / "run.txt"
+    assert sample(out) == 2
+    line = one_line(capsys)
+    assert str(out) in line and f"folder {out.parent} does not exist" in line
+
+
+def test_an_unwritable_output_is_refused_before_the_cell_opens(no_motion, tmp_path, capsys):
+    out = tmp_path / "run.txt"
+    out.write_text(f"q1 q2 q3 q4 q5 q6 Dm plane\n{HOME}\t80.0\t1\n")
+    out.chmod(0o444)
+    try:
+        with open(out, "a"):
+            pytest.skip("running as root: a read-only file is writable")
+    except PermissionError:
+        pass
+    assert sample(out, "--resume") == 2
+    assert "cannot write sample file" in one_line(capsys)
+
+
+def test_a_negative_seed_is_refused_before_the_cell_opens(no_motion, mc70, tmp_path):
+    with pytest.raises(InputError, match="seed: expected a whole number >= 0, got -1"):
+        check_sampling(request(mc70, tmp_path / "run.txt", seed=-1))
+    with pytest.raises(InputError, match="seed"):
+        check_sampling(request(mc70, tmp_path / "run.txt", seed=(3, -2)))
+    assert not (tmp_path / "run.txt").exists()
+
+
+def test_a_resumed_file_that_is_not_a_sample_file_is_refused_before_the_cell_opens(no_motion, tmp_path, capsys):
+    out = tmp_path / "notes.txt"
+    out.write_text("shopping list\n")
+    assert sample(out, "--resume") == 2
+    assert str(out) in one_line(capsys)
+
+
+def test_a_file_another_run_writes_is_refused_before_the_cell_opens(no_motion, tmp_path, capsys):
+    out = tmp_path / "run.txt"
+    out.write_text(f"q1 q2 q3 q4 q5 q6 Dm plane\n{HOME}\t80.0\t1\n")
+    with SampleWriter(out, resume=True):  # another run holds it
+        for more in (("--resume",), ()):
+            assert sample(out, *more) == 2
+            line = one_line(capsys)
+            assert str(out) in line and ("in use by another sampling run" in line or "file exists" in line)
+        assert sample(out, "--resume") == 2
+        assert f"{out}: in use by another sampling run" in one_line(capsys)
+    assert len(load_samples(out)) == 1  # nothing written by the refused runs
+
+
+def test_two_resumed_runs_on_one_file_never_both_write(mc70, tmp_path, capsys):
+    out = tmp_path / "run.txt"
+    fast = dataclasses.replace(mc70, sampling=dataclasses.replace(mc70.sampling, buffer_size=20))
+    first = start_sampling(request(fast, out, count=7))
+    sampled = threading.Event()
+    try:
+        while not first.join(0.02):
+            if any(e.kind is SessionEventKind.SAMPLE for e in sampling_workflow.drain(first.events)):
+                sampled.set()
+                break
+        assert sampled.is_set(), first.outcome().error
+        # The second run: the same file, resumed, while the first one writes.
+        assert sample(out, "--resume", "--count", "7") == 2
+        assert f"{out}: in use by another sampling run" in one_line(capsys)
+    finally:
+        assert first.join(120)
+    assert first.outcome().error is None
+    final = load_samples(out)
+    assert len(final) + final.bad_reads == 7
+
+
+def test_resume_cuts_a_torn_last_line_and_counts_after_the_cut(no_motion, mc70, tmp_path):
+    out = tmp_path / "run.txt"
+    out.write_text(f"q1 q2 q3 q4 q5 q6 Dm plane\n{HOME}\t80.00000\t1\n{HOME}\t0\t1\n8388608\t83886")
+    with check_sampling(request(mc70, out, count=5, resume=True)) as check:
+        assert check.skip == 2 and not check.complete
+        assert check.warnings == (f"{out}:4: torn last line b'8388608\\t83886' cut off",)
+    assert out.read_text().endswith(f"{HOME}\t0\t1\n")
+
+
+def test_resume_after_a_torn_line_completes_the_file(tmp_path, capsys):
+    out = tmp_path / "run.txt"
+    assert sample(out, "--count", "2") == 0
+    kept = load_samples(out)
+    with open(out, "a") as f:
+        f.write("8388608\t8388")  # a writer killed mid-row
+    capsys.readouterr()
+    assert sample(out, "--resume", "--count", "3") == 0
+    err = capsys.readouterr().err
+    assert "torn last line" in err
+    final = load_samples(out)
+    assert len(final) + final.bad_reads == 3  # the torn row taken again
+    assert np.array_equal(final.counts[: len(kept)], kept.counts)
+
+
+def test_a_run_that_never_samples_leaves_no_file(mc70, tmp_path):
+    out = tmp_path / "run.txt"
+    session = start_sampling(request(mc70, out))
+    session.stop()
+    assert session.join(30)
+    assert session.outcome().stopped and not out.exists()
