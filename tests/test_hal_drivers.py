@@ -134,3 +134,162 @@ def test_closing_the_cell_mid_run_stops_motion_and_ends_the_run(profile, tmp_pat
     # The path was cut short: the cell holds the last delta sent, short of the target.
     assert np.array_equal(hw.sim.delta, received[-1])
     assert not np.array_equal(hw.sim.delta, plan.targets[0].delta)
+
+
+class ScriptedZs:
+    """A ZS controller on a pty that answers each request as a script says, for the driver's error paths.
+
+    `script` is a list of callables, one per request: each gets the pty's master and writes the answer (or
+    nothing). `requests` is set once per request seen, so a test waits on it instead of sleeping.
+    """
+
+    def __init__(self, script):
+        import os
+        import threading
+        import tty
+
+        self.script = list(script)
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        self.path = os.ttyname(self.slave)
+        self.seen = 0
+        self.seen_changed = threading.Condition()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._serve, daemon=True)
+        self._thread.start()
+
+    def _serve(self):
+        import os
+        import select
+
+        pending = b""
+        while not self._stop.is_set():
+            if not select.select([self.master], [], [], 0.02)[0]:
+                continue
+            try:
+                pending += os.read(self.master, 1024)
+            except OSError:
+                return
+            *requests, pending = pending.split(b"\r")
+            for _ in requests:
+                with self.seen_changed:
+                    self.seen += 1
+                    self.seen_changed.notify_all()
+                if self.script:
+                    self.script.pop(0)(self.master)
+
+    def wait_requests(self, n, timeout=5.0):
+        with self.seen_changed:
+            return self.seen_changed.wait_for(lambda: self.seen >= n, timeout)
+
+    def close(self):
+        import os
+
+        self._stop.set()
+        self._thread.join()
+        os.close(self.master)
+        os.close(self.slave)
+
+
+def answer(mm):
+    import os
+
+    from planecal_core.hal import zs_protocol
+
+    return lambda master: os.write(master, zs_protocol.encode_reading(mm))
+
+
+def raw(data):
+    import os
+
+    return lambda master: os.write(master, data)
+
+
+def silence(master):
+    pass
+
+
+@pytest.fixture
+def scripted():
+    made = []
+
+    def make(*script):
+        zs = ScriptedZs(script)
+        made.append(zs)
+        return zs, ZsLaser(SerialTransport(zs.path, 115200, 0.1))
+
+    yield make
+    for zs in made:
+        zs.close()
+
+
+def test_a_garbled_answer_is_asked_again_and_the_good_one_read(scripted):
+    zs, driver = scripted(raw(b"+00#2520000\r"), answer(92.52))
+    try:
+        assert driver.read() == pytest.approx(92.52, abs=1e-6)
+        assert zs.seen == 2 and driver.retried == 1
+    finally:
+        driver.close()
+
+
+def test_a_lost_answer_is_asked_again(scripted):
+    zs, driver = scripted(silence, answer(75.0))
+    try:
+        assert driver.read() == pytest.approx(75.0, abs=1e-6)
+        assert driver.retried == 1
+    finally:
+        driver.close()
+
+
+def test_a_late_answer_is_never_taken_for_the_next_ones(scripted):
+    # Request 1: a partial answer ("-"), its rest late, only once the driver has asked again; request 2 then
+    # gets its own answer as well. Whatever the driver reads, it must be the last request's 70 mm, never the
+    # late 80 - 12.52 = 67.48 mm of request 1.
+    zs, driver = scripted(raw(b"-"), lambda m: (raw(b"0012520000\r")(m), answer(71.0)(m)), answer(70.0),
+                          answer(70.0))
+    try:
+        assert driver.read() == pytest.approx(70.0, abs=1e-6)
+        assert driver.retried >= 2
+    finally:
+        driver.close()
+
+
+def test_a_whole_late_answer_is_dropped_as_out_of_step(scripted):
+    # Request 1 unanswered in time; its whole answer comes with the retry's: two frames for one request.
+    zs, driver = scripted(silence, lambda m: (answer(60.0)(m), answer(61.0)(m)), answer(62.0))
+    try:
+        assert driver.read() == pytest.approx(62.0, abs=1e-6)
+    finally:
+        driver.close()
+
+
+def test_a_laser_silent_to_every_retry_is_laser_silent(scripted):
+    from planecal_core.hal import LaserSilent
+
+    zs, driver = scripted()
+    try:
+        with pytest.raises(LaserSilent, match=r"laser /dev/\S+: no answer to 4 measurement requests"):
+            driver.read()
+        assert zs.wait_requests(4) and zs.seen == 4
+    finally:
+        driver.close()
+
+
+def test_a_closed_pty_is_connection_lost_naming_the_laser(scripted):
+    import os
+
+    from planecal_core.hal import ConnectionLost
+
+    zs, driver = scripted(answer(80.0))
+    try:
+        assert driver.read() == pytest.approx(80.0, abs=1e-6)
+        zs._stop.set()
+        zs._thread.join()
+        os.close(zs.master)  # the emulator or the adapter is gone
+        with pytest.raises(ConnectionLost) as caught:
+            driver.read()
+        assert str(caught.value).startswith(f"laser {zs.path}: connection lost (")
+        assert "\n" not in str(caught.value)
+    finally:
+        driver.close()
+        zs.master = os.open(os.devnull, os.O_RDONLY)  # for the fixture's close

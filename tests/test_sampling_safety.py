@@ -1,4 +1,4 @@
-"""`planecal sample` checks everything before the robot moves: the file, its lock, the seed; resume mends a torn line."""
+"""`planecal sample` checks all before the robot moves: the file, its lock, the seed; resume mends a torn line."""
 
 import dataclasses
 import threading

@@ -42,7 +42,7 @@ from .factory import (
     device_backends,
     parse_robot_spec,
 )
-from .faults import CellClosed, LaserSilent, ProtocolError, RobotBraked, RobotSilent
+from .faults import CellClosed, ConnectionLost, LaserSilent, ProtocolError, RobotBraked, RobotSilent
 from .motion import (
     CYCLE,
     REPLY_TIMEOUT,
@@ -75,6 +75,7 @@ __all__ = [
     "CloseCommand",
     "ClosedReport",
     "ConnectionSettings",
+    "ConnectionLost",
     "ConnectionState",
     "CycleReport",
     "DEVICE_GROUP",

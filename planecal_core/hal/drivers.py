@@ -19,10 +19,16 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import DeviceError
 from . import rt_protocol, zs_protocol
-from .faults import LaserSilent, ProtocolError
+from .faults import ConnectionLost, LaserSilent, ProtocolError
 from .specs import SerialSpec, UdpSpec
 from .transports import SerialTransport, UdpTransport
+
+#: Requests a lost or garbled laser answer is asked again.
+RETRIES = 3
+#: The longest run of bytes read as one laser answer: a longer one is garbage before a terminator.
+MAX_FRAME = 64
 
 
 @dataclass(frozen=True)
@@ -119,15 +125,33 @@ class RtRobot:
 class ZsLaser:
     """The Omron ZS controller of seed 7.1.3 over a `SerialTransport`.
 
+    One lost or garbled answer does not end a run: the driver asks again, up
+    to `retries` times, before it declares the laser silent (or garbled).
+    Before asking again it resynchronises: it reads and drops whatever still
+    comes until the line has been quiet for the port's timeout, so that a
+    late answer to the earlier request (or the rest of a partial one) is
+    never taken for the answer to the new one; an answer to a retry that is
+    followed by more bytes is dropped too, for the same reason. A port that
+    fails (the device gone) is `ConnectionLost` at once.
+
     Parameters
     ----------
     transport : SerialTransport
         Its read timeout is how long a silent controller is waited for.
+    retries : int
+        Requests after the first one that failed.
+
+    Attributes
+    ----------
+    retried : int
+        Requests asked again so far (lost or garbled answers), for tests and diagnostics.
     """
 
-    def __init__(self, transport: SerialTransport) -> None:
+    def __init__(self, transport: SerialTransport, retries: int = RETRIES) -> None:
         self.transport = transport
         self.name = transport.url
+        self.retries = retries
+        self.retried = 0
         self._lock = threading.Lock()
 
     @classmethod
@@ -147,19 +171,46 @@ class ZsLaser:
         Raises
         ------
         LaserSilent
-            No complete answer within the port's timeout.
+            No complete answer to any of the ``1 + retries`` requests.
         ProtocolError
-            An answer that is not a ZS measurement.
+            Answers that are not ZS measurements, to every request.
+        ConnectionLost
+            The port failed: ``laser DEVICE: connection lost``.
         """
         with self._lock:
-            self.transport.discard_input()
-            self.transport.write(zs_protocol.encode_request())
-            frame = self.transport.read_until(zs_protocol.TERMINATOR, zs_protocol.REPLY_SIZE)
-        if not frame:
-            raise LaserSilent(f"laser {self.name}: no answer to a measurement request")
-        if not frame.endswith(zs_protocol.TERMINATOR):
-            raise ProtocolError(f"laser {self.name}: incomplete answer {frame!r}")
-        return zs_protocol.decode_reading(frame)
+            try:
+                return self._read()
+            except ConnectionLost as exc:
+                raise ConnectionLost(f"laser {exc}") from None
+
+    def _read(self) -> float | None:
+        transport = self.transport
+        failure: DeviceError | None = None
+        for attempt in range(1 + self.retries):
+            if attempt:
+                self.retried += 1
+                transport.drain(transport.timeout)
+            else:
+                transport.discard_input()
+            transport.write(zs_protocol.encode_request())
+            frame = transport.read_until(zs_protocol.TERMINATOR, MAX_FRAME)
+            if not frame:
+                failure = LaserSilent(f"laser {self.name}: no answer to {attempt + 1} measurement requests")
+                continue
+            try:
+                value = zs_protocol.decode_reading(frame)
+            except ProtocolError:
+                what = "incomplete" if not frame.endswith(zs_protocol.TERMINATOR) else "garbled"
+                failure = ProtocolError(f"laser {self.name}: {what} answer {frame!r} to {attempt + 1} "
+                                        "measurement requests")
+                continue
+            if attempt and transport.drain(transport.timeout):
+                # More came after it: this answer may be the late one to an earlier request.
+                failure = ProtocolError(f"laser {self.name}: answers out of step with the requests")
+                continue
+            return value
+        assert failure is not None
+        raise failure
 
     def close(self) -> None:
         self.transport.close()

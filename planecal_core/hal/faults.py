@@ -21,5 +21,9 @@ class LaserSilent(DeviceError):
     """The laser controller did not answer a measurement request."""
 
 
+class ConnectionLost(DeviceError):
+    """A device's port failed once open: the device is gone (a pty closed, a cable pulled)."""
+
+
 class CellClosed(DeviceError):
     """The cell was closed while something still used it."""

@@ -8,14 +8,17 @@
 
 from __future__ import annotations
 
+import contextlib
 import ipaddress
 import select
 import socket
+import termios
 from typing import cast
 
 import serial
 
 from ..errors import DeviceError
+from .faults import ConnectionLost
 
 
 def is_loopback_host(host: str) -> bool:
@@ -100,8 +103,16 @@ class UdpTransport:
         self.sock.close()
 
 
+#: What a serial port raises when its device is gone (a pty closed: EIO; a USB adapter unplugged):
+#: pyserial's own errors, the OS's, and termios's (``tcflush`` of a closed pty).
+_PORT_ERRORS: tuple[type[Exception], ...] = (serial.SerialException, OSError, termios.error)
+
+
 class SerialTransport:
     """A serial port, 8N1 by default.
+
+    Every failure of the port once open (the device gone, a pty closed) is
+    `ConnectionLost`, naming the port.
 
     Parameters
     ----------
@@ -115,30 +126,49 @@ class SerialTransport:
     def __init__(self, url: str, baudrate: int = 115200, timeout: float = 0.1, bytesize: int = 8, parity: str = "N",
                  stopbits: int = 1) -> None:
         self.url = url
+        self.timeout = timeout
         try:
             self.port = serial.serial_for_url(url, baudrate=baudrate, bytesize=bytesize, parity=parity,
                                               stopbits=stopbits, timeout=timeout, write_timeout=timeout)
         except (serial.SerialException, ValueError) as exc:
             raise DeviceError(f"{url}: cannot open serial port: {exc}") from None
 
+    def _lost(self, exc: Exception) -> ConnectionLost:
+        reason = getattr(exc, "strerror", None) or (exc.args[-1] if exc.args else exc)
+        return ConnectionLost(f"{self.url}: connection lost ({reason})")
+
     def write(self, data: bytes) -> None:
         try:
             self.port.write(data)
-        except serial.SerialException as exc:
-            raise DeviceError(f"{self.url}: cannot write: {exc}") from None
+        except _PORT_ERRORS as exc:
+            raise self._lost(exc) from None
 
     def read_until(self, terminator: bytes, size: int) -> bytes:
         """Bytes up to and including `terminator`, at most `size`; fewer on timeout."""
         try:
             return self.port.read_until(terminator, size)
-        except serial.SerialException as exc:
-            raise DeviceError(f"{self.url}: cannot read: {exc}") from None
+        except _PORT_ERRORS as exc:
+            raise self._lost(exc) from None
+
+    def drain(self, quiet: float) -> bytes:
+        """Every byte that arrives until none has for `quiet` s; what was read."""
+        got = b""
+        try:
+            self.port.timeout = quiet
+            while chunk := self.port.read(4096):
+                got += chunk
+            self.port.timeout = self.timeout
+        except _PORT_ERRORS as exc:
+            raise self._lost(exc) from None
+        return got
 
     def discard_input(self) -> None:
         try:
             self.port.reset_input_buffer()
-        except serial.SerialException as exc:
-            raise DeviceError(f"{self.url}: {exc}") from None
+        except _PORT_ERRORS as exc:
+            raise self._lost(exc) from None
 
     def close(self) -> None:
-        self.port.close()
+        # A port whose device is gone may fail to close too: it is closed all the same.
+        with contextlib.suppress(*_PORT_ERRORS):
+            self.port.close()
