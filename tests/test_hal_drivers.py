@@ -293,3 +293,16 @@ def test_a_closed_pty_is_connection_lost_naming_the_laser(scripted):
     finally:
         driver.close()
         zs.master = os.open(os.devnull, os.O_RDONLY)  # for the fixture's close
+
+
+def test_the_rt_socket_binds_the_interface_that_reaches_the_rt_host():
+    transport = UdpTransport("127.0.0.1", 5555, 0)
+    try:
+        assert transport.local_host == "127.0.0.1"  # not 0.0.0.0: no other network hears the PC's port
+    finally:
+        transport.close()
+    everywhere = UdpTransport("127.0.0.1", 5555, 0, local_host="")
+    try:
+        assert everywhere.local_host == "0.0.0.0"
+    finally:
+        everywhere.close()

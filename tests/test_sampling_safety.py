@@ -143,3 +143,81 @@ def test_a_run_that_never_samples_leaves_no_file(mc70, tmp_path):
     session.stop()
     assert session.join(30)
     assert session.outcome().stopped and not out.exists()
+
+
+# -- against the emulators: Ctrl-C then --resume; a laser lost mid-run --------------------------------------------
+
+
+@pytest.fixture
+def emulators(mc70):
+    from planecal_core.sim import LaserEmulator, RtEmulator, SimCell
+
+    cell = SimCell(mc70, seed=6)
+    rt, laser = RtEmulator(cell).start(), LaserEmulator(cell).start()
+    yield cell, rt, laser
+    rt.close()
+    laser.close()
+
+
+def emulated_request(profile, rt, laser, out, count, resume=False, local_port=0):
+    cell = CellSpec.parse(f"udp://127.0.0.1:{rt.port}?local_port={local_port}", f"serial://{laser.path}?baud=115200")
+    fast = dataclasses.replace(profile, sampling=dataclasses.replace(profile.sampling, buffer_size=20))
+    return SamplingRequest(fast, cell, out, PoseRequest(count, seed=4), resume, period=FAST, reply_timeout=1.0)
+
+
+def run_until(session, samples):
+    """The rows `session` wrote, once it has written `samples` (then stopped, as Ctrl-C does) or ended."""
+    rows = []
+    while not session.join(0.02):
+        rows += [e.row for e in sampling_workflow.drain(session.events) if e.kind is SessionEventKind.SAMPLE]
+        if len(rows) >= samples:
+            session.stop()  # what `planecal sample` does on Ctrl-C (SIGINT) or SIGTERM
+    rows += [e.row for e in sampling_workflow.drain(session.events) if e.kind is SessionEventKind.SAMPLE]
+    return rows
+
+
+def test_stopped_then_resumed_against_one_emulator_completes_the_file_in_order(mc70, emulators, tmp_path):
+    cell, rt, laser = emulators
+    out = tmp_path / "run.txt"
+    first = start_sampling(emulated_request(mc70, rt, laser, out, 5))
+    taken = run_until(first, 2)
+    assert first.outcome().stopped and first.outcome().error is None
+    kept = load_samples(out)
+    assert 2 <= len(kept) + kept.bad_reads < 5
+    # The same emulator, a new session: it starts where the first left the robot.
+    with check_sampling(emulated_request(mc70, rt, laser, out, 5, resume=True)) as check:
+        assert check.skip == len(taken)
+    second = start_sampling(emulated_request(mc70, rt, laser, out, 5, resume=True))
+    more = run_until(second, 99)
+    outcome = second.outcome()
+    assert outcome.error is None and not outcome.stopped, outcome.error
+    assert not cell.braked and rt.sessions == 2
+    final = load_samples(out)
+    assert len(final) + final.bad_reads == 5 == len(taken) + len(more)
+    # Rows in order: the first run's, then the second's, as they were taken.
+    assert np.array_equal(final.counts[: len(kept)], kept.counts)
+    good = [r.counts for r in taken + more if r.distance_mm is not None]
+    assert np.array_equal(final.counts, good)
+
+
+def test_a_laser_lost_mid_run_is_one_line_exit_1_and_keeps_the_rows(mc70, emulators, tmp_path):
+    import os
+
+    cell, rt, laser = emulators
+    out = tmp_path / "run.txt"
+    session = start_sampling(emulated_request(mc70, rt, laser, out, 6))
+    rows, lost = [], False
+    while not session.join(0.02):
+        rows += [e.row for e in sampling_workflow.drain(session.events) if e.kind is SessionEventKind.SAMPLE]
+        if rows and not lost:
+            lost = True
+            laser._stop.set()
+            laser._thread.join()
+            os.close(laser.master)  # the pty's other end is gone: EIO on the driver's side
+            laser.master = os.open(os.devnull, os.O_RDONLY)  # for the fixture's close
+    error = session.outcome().error
+    assert error is not None and error.exit_code == 1
+    assert str(error).startswith(f"laser {laser.path}: connection lost (") and "\n" not in str(error)
+    assert session.cell.closed and not session.cell.motion.moving
+    kept = load_samples(out)
+    assert len(kept) + kept.bad_reads == session.outcome().samples + session.outcome().bad_reads >= 1

@@ -112,3 +112,58 @@ def test_laser_distance_matches_the_system_model_under_the_truth(profile):
         cell.place(cell.reference + rng.integers(-300, 300, 6))
         a = actuators_from_counts(cell.position[None, :], profile.zero, profile.gain)
         assert cell.distance_mm() == pytest.approx(model.distances(x, a, np.array([0]))[0] * 1e3, abs=1e-9)
+
+
+class Clock:
+    """A monotonic clock the test moves by hand."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+
+def exchange(sock, port, delta):
+    sock.sendto(rt_protocol.encode_command(delta), ("127.0.0.1", port))
+    return rt_protocol.decode_status(sock.recvfrom(4096)[0])
+
+
+def test_the_rt_emulator_serves_successive_sessions_from_where_the_robot_was_left(profile):
+    cell = at_calibration(profile)
+    start = cell.reference.copy()
+    clock = Clock()
+    emulator = RtEmulator(cell, clock=clock).start()
+    pc = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    pc.bind(("127.0.0.1", 0))
+    pc.settimeout(2.0)
+    try:
+        for k in range(0, 41):  # session 1: 40 steps of 50 counts on joint 2
+            clock.now += 0.01
+            reference, current = exchange(pc, emulator.port, [0, 50 * k, 0, 0, 0, 0])
+        assert np.array_equal(reference, start)
+        for _ in range(30):  # the servo settles on the last command
+            clock.now += 0.01
+            reference, current = exchange(pc, emulator.port, [0, 2000, 0, 0, 0, 0])
+        assert current[1] - start[1] == 2000
+        # A pause mid-session, at a held delta, does not end the session.
+        clock.now += 5.0
+        reference, _ = exchange(pc, emulator.port, [0, 2000, 0, 0, 0, 0])
+        assert np.array_equal(reference, start) and not cell.braked
+        # Session 2, from the same port (the PC's fixed 5556) after a pause: it starts with a zero delta,
+        # and its reference is where session 1 left the robot (no bit-jump brake).
+        clock.now += 1.0
+        reference, current = exchange(pc, emulator.port, [0, 0, 0, 0, 0, 0])
+        assert not cell.braked, cell.brake_reason
+        assert np.array_equal(reference, current) and reference[1] - start[1] == 2000
+        assert emulator.sessions == 2
+        # Session 3, from another port at once.
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other:
+            other.bind(("127.0.0.1", 0))
+            other.settimeout(2.0)
+            clock.now += 0.01
+            exchange(other, emulator.port, [0, 0, 0, 0, 0, 0])
+        assert emulator.sessions == 3 and not cell.braked
+    finally:
+        pc.close()
+        emulator.close()

@@ -37,6 +37,28 @@ def is_loopback_host(host: str) -> bool:
         return False
 
 
+def local_address_for(host: str, port: int) -> str:
+    """The address of this machine's interface that reaches `host` (an IPv4 address).
+
+    The loopback address for a host on loopback; otherwise the address the
+    routing table picks, found by connecting a UDP socket (which sends
+    nothing) and reading its name.
+
+    Raises
+    ------
+    DeviceError
+        No route to `host`.
+    """
+    if is_loopback_host(host):
+        return "127.0.0.1"
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        try:
+            probe.connect((host, port))
+        except OSError as exc:
+            raise DeviceError(f"udp://{host}:{port}: no route to the host: {exc.strerror or exc}") from None
+        return str(probe.getsockname()[0])
+
+
 class UdpTransport:
     """A UDP socket bound to a local port, exchanging datagrams with one peer.
 
@@ -48,17 +70,21 @@ class UdpTransport:
         The peer's port.
     local_port : int
         Port to receive on; 0 picks a free one.
-    local_host : str
-        Address to bind; "" for every interface.
+    local_host : str, optional
+        Address to bind; by default that of the interface that reaches the
+        peer (`local_address_for`), so the PC listens on no other network;
+        "" for every interface.
     """
 
-    def __init__(self, host: str, port: int, local_port: int = 0, local_host: str = "") -> None:
+    def __init__(self, host: str, port: int, local_port: int = 0, local_host: str | None = None) -> None:
         try:
             infos = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
         except OSError as exc:
             raise DeviceError(f"udp://{host}:{port}: cannot resolve {host!r}: {exc}") from None
         # An AF_INET address: (host, port).
         self.remote = cast("tuple[str, int]", infos[0][4])
+        if local_host is None:
+            local_host = local_address_for(*self.remote)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.bind((local_host, local_port))
@@ -71,6 +97,11 @@ class UdpTransport:
     def local_port(self) -> int:
         """The port this socket receives on."""
         return self.sock.getsockname()[1]
+
+    @property
+    def local_host(self) -> str:
+        """The address this socket is bound to ("0.0.0.0" for every interface)."""
+        return str(self.sock.getsockname()[0])
 
     @property
     def is_loopback(self) -> bool:

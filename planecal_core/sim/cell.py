@@ -11,6 +11,9 @@ intersects the beam of the true kinematics with the true plates and reports
 the distance with about 2 um of noise, or out of range outside the sensor's
 range or off the plates' edges.
 
+A new session (`start_session`) takes the robot's position as the new
+reference, as a restarted application does on the real cell.
+
 Fault injection for tests: `rt_silent`, `laser_silent`, `brake()`.
 """
 
@@ -116,6 +119,18 @@ class SimCell:
             if self.rt_silent:
                 return None
             return self.reference.copy(), self.current_counts()
+
+    def start_session(self) -> None:
+        """A new RT session, as the RT system starts one: the FD11 reference is where the robot is now, the delta 0.
+
+        The robot stays where the last session left it (seed 7.1.1: the
+        reference is the robot's encoder position when the application
+        starts). A braked robot stays braked.
+        """
+        with self._lock:
+            self.reference = self.current_counts()
+            self.delta = np.zeros(6, dtype=np.int64)
+            self._target = self.reference + self.delta + self.within_count
 
     def brake(self, reason: str = "brake applied") -> None:
         """Stop the robot where it is, as the controller's brakes do."""

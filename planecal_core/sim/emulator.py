@@ -8,12 +8,18 @@ cell (``planecal emulate rt laser``).
 
 from __future__ import annotations
 
+import math
 import os
 import select
 import socket
 import threading
+import time
 import tty
+from collections.abc import Callable
 from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
 
 from ..hal import rt_protocol, zs_protocol
 from ..hal.faults import ProtocolError
@@ -21,6 +27,11 @@ from ..hal.specs import SerialSpec, UdpSpec
 
 if TYPE_CHECKING:
     from .cell import SimCell
+
+#: s without a command after which the next zero delta starts a new session: fifty of the PC's
+#: 10 ms cycles, more than any session pauses; and a session that paused that long at a zero
+#: delta has its robot at rest on the reference, which the new one keeps (within a count).
+SESSION_GAP = 0.5
 
 
 class RtEmulator:
@@ -30,6 +41,14 @@ class RtEmulator:
     to the sender's address, or to ``(sender host, reply_port)`` when given
     (the real RT system answers to the PC's fixed port 5556).
 
+    It serves one session after another, as the RT system serves one run of
+    the PC's application after another: a zero delta from a new sender, or
+    after `session_gap` s without a command, starts a new session
+    (`SimCell.start_session`: the reference is where the last session left
+    the robot). A PC's session always begins with a zero delta; one that
+    merely paused mid-path goes on with the delta it held, and stays in its
+    session.
+
     Parameters
     ----------
     cell : SimCell
@@ -37,11 +56,26 @@ class RtEmulator:
     port : int
         0 picks a free port (see `port`).
     reply_port : int, optional
+    session_gap : float
+        s of silence that end a session.
+    clock : callable () -> float
+        Monotonic time, s (tests pass their own).
+
+    Attributes
+    ----------
+    sessions : int
+        Sessions served so far.
     """
 
-    def __init__(self, cell: SimCell, host: str = "127.0.0.1", port: int = 0, reply_port: int | None = None) -> None:
+    def __init__(self, cell: SimCell, host: str = "127.0.0.1", port: int = 0, reply_port: int | None = None,
+                 session_gap: float = SESSION_GAP, clock: Callable[[], float] = time.monotonic) -> None:
         self.cell = cell
         self.reply_port = reply_port
+        self.session_gap = session_gap
+        self.clock = clock
+        self.sessions = 0
+        self._peer: tuple[str, int] | None = None
+        self._last_command = -math.inf
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, port))
         self.malformed = 0
@@ -79,6 +113,7 @@ class RtEmulator:
             except ProtocolError:
                 self.malformed += 1
                 continue
+            self._session(sender, delta)
             answer = self.cell.command(delta)
             if answer is None:
                 continue
@@ -87,6 +122,16 @@ class RtEmulator:
                 self.sock.sendto(rt_protocol.encode_status(*answer), target)
             except OSError:
                 pass
+
+    def _session(self, sender: tuple[str, int], delta: NDArray[np.int64]) -> None:
+        """Start a new session when this command opens one."""
+        now = self.clock()
+        new = sender != self._peer or now - self._last_command > self.session_gap
+        self._last_command = now
+        if new and not np.any(delta):
+            self._peer = sender
+            self.sessions += 1
+            self.cell.start_session()
 
     def close(self) -> None:
         self._stop.set()
