@@ -120,3 +120,39 @@ def test_cli_sample_against_cli_emulate_at_100_hz(tmp_path):
     finally:
         emulator.terminate()
         emulator.wait(5)
+
+
+@pytest.mark.slow
+def test_cli_sample_interrupted_then_resumed_against_one_cli_emulate(tmp_path):
+    import signal
+
+    emulator = subprocess.Popen([sys.executable, "-m", "planecal_core.cli", "emulate", "rt", "laser", "--profile",
+                                 PROFILE, "--rt-port", "0", "--seed", "3"], stdout=subprocess.PIPE, text=True)
+    try:
+        rt = emulator.stdout.readline().split("udp://")[1].strip()
+        pty = emulator.stdout.readline().split("laser: ")[1].strip()
+        out = tmp_path / "cli.txt"
+        cmd = [sys.executable, "-m", "planecal_core.cli", "sample", "--profile", PROFILE, "--count", "4", "--seed",
+               "2", "--rt", rt, "--local-port", "0", "--laser", pty, "--out", str(out)]
+        first = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        rows = 0
+        while rows < 1:
+            try:
+                first.wait(0.05)
+                break  # ended on its own: the assertions below say how
+            except subprocess.TimeoutExpired:
+                rows = out.read_text().count("\n") - 2 if out.exists() else 0  # header and comment
+        first.send_signal(signal.SIGINT)  # Ctrl-C
+        err = first.communicate(timeout=30)[1]
+        assert first.returncode == 130, err
+        assert "interrupted: motion stopped" in err
+        kept = load_samples(out)
+        assert 1 <= len(kept) + kept.bad_reads < 4
+        done = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        final = load_samples(out)
+        assert len(final) + final.bad_reads == 4
+        assert np.array_equal(final.counts[: len(kept)], kept.counts)
+    finally:
+        emulator.terminate()
+        emulator.wait(5)
