@@ -204,3 +204,37 @@ def test_a_loop_held_up_past_the_timeout_is_not_an_rt_silence(profile):
         assert loop.fault is None and loop.late > 0
     finally:
         loop.close()
+
+
+class LaggingRobot(SimRobot):
+    """An RT system that carries each command out `lag` messages late, as a starved emulator does."""
+
+    def __init__(self, cell, lag):
+        super().__init__(cell)
+        self.lag = lag
+        self.backlog = []
+
+    def send(self, delta):
+        self.backlog.append(np.array(delta))
+        if len(self.backlog) > self.lag:
+            super().send(self.backlog.pop(0))
+
+
+def test_a_robot_lagging_a_few_fast_cycles_is_not_taken_for_a_braked_one(profile):
+    # 30 messages of lag at 1 ms cycles: 30 answers to held commands, encoders still, while the
+    # commanded delta runs ahead. On the real cell (10 ms) the same 20 still answers take 200 ms.
+    robot = LaggingRobot(SimCell(profile, seed=1), lag=30)
+    loop = MotionLoop(robot, period=0.001, reply_timeout=1.0)
+    loop.start()
+    try:
+        assert loop.wait_cycles(50, 2)
+        loop.follow(np.array([[50 * k, 0, 0, 0, 0, 0] for k in range(1, 200)]))
+        assert loop.wait_idle(10)
+        assert loop.wait_cycles(60, 2)
+        assert loop.fault is None, loop.fault
+        robot.cell.brake("encoder bit-jump error (injected)")
+        loop.follow(loop.delta + np.array([[50 * k, 0, 0, 0, 0, 0] for k in range(1, 400)]))
+        assert loop.wait_idle(5)  # a real brake is still caught
+        assert "bit-jump brake" in str(loop.fault)
+    finally:
+        loop.close()

@@ -138,7 +138,7 @@ def test_the_rt_emulator_serves_successive_sessions_from_where_the_robot_was_lef
     pc.bind(("127.0.0.1", 0))
     pc.settimeout(2.0)
     try:
-        for k in range(0, 41):  # session 1: 40 steps of 50 counts on joint 2
+        for k in range(41):  # session 1: 40 steps of 50 counts on joint 2
             clock.now += 0.01
             reference, current = exchange(pc, emulator.port, [0, 50 * k, 0, 0, 0, 0])
         assert np.array_equal(reference, start)

@@ -309,7 +309,9 @@ class MotionRunner:
         s without an answer before `RobotSilent`.
     brake_cycles : int
         Answers in a row with the encoders still and far from the command
-        before `RobotBraked`.
+        before `RobotBraked`, and as many 10 ms cycles of time: at a
+        simulation's shorter cycles an emulator that lags a few
+        milliseconds behind the commands is not taken for a braked robot.
     """
 
     #: A thread starts at once.
@@ -333,6 +335,7 @@ class MotionRunner:
         self._done = 0
         self._lock = threading.Lock()
         self._still = 0
+        self._still_since = 0.0
         self._closed = threading.Event()
         self._thread = threading.Thread(target=self._run, name="motion-loop", daemon=True)
 
@@ -388,10 +391,12 @@ class MotionRunner:
         error = np.max(np.abs(status.reference + self.delta - status.current))
         moved = previous is None or np.any(status.current != previous.current)
         self._still = 0 if moved or error <= BIT_JUMP_LIMIT else self._still + 1
-        if self._still >= self.brake_cycles:
+        if self._still == 1:
+            self._still_since = status.time
+        if self._still >= self.brake_cycles and status.time - self._still_since >= (self.brake_cycles - 1) * CYCLE:
             self._set_fault(RobotBraked(
                 f"robot {self.name}: stopped {error} counts short of the command for "
-                f"{self.brake_cycles} cycles (encoder bit-jump brake? see the teach pendant); motion stopped"))
+                f"{self._still} cycles (encoder bit-jump brake? see the teach pendant); motion stopped"))
 
     def _run(self) -> None:
         deadline = time.monotonic()
