@@ -72,6 +72,11 @@ def test_a_negative_seed_is_refused_before_the_cell_opens(no_motion, mc70, tmp_p
     assert not (tmp_path / "run.txt").exists()
 
 
+def test_a_fixed_distance_out_of_the_sensors_range_is_refused_before_the_cell_opens(no_motion, tmp_path, capsys):
+    assert sample(tmp_path / "run.txt", "--fixed-distance", "200") == 2
+    assert "fixed distance: expected 0 (random) or 65 to 95 mm, got 200" in one_line(capsys)
+
+
 def test_a_resumed_file_that_is_not_a_sample_file_is_refused_before_the_cell_opens(no_motion, tmp_path, capsys):
     out = tmp_path / "notes.txt"
     out.write_text("shopping list\n")

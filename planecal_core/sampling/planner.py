@@ -286,6 +286,18 @@ class PlanOptions(TypedDict, total=False):
     poses: GivenPoses | None
 
 
+def check_fixed_distance(profile: Profile, fixed_distance_mm: float) -> None:
+    """A fixed sampling distance is 0 (random) or within the sensor's range.
+
+    Raises
+    ------
+    InputError
+    """
+    lo, hi = profile.sensor_range * 1e3
+    if fixed_distance_mm and not lo <= fixed_distance_mm <= hi:
+        raise InputError(f"fixed distance: expected 0 (random) or {lo:g} to {hi:g} mm, got {fixed_distance_mm:g}")
+
+
 def plan_path(profile: Profile, position: RobotPosition, kind: PlanKind | str, count: int = 0,
               fixed_distance_mm: float = 0.0, random_orientation: bool = True, planes: Sequence[int] | None = None,
               seed: int | Sequence[int] | None = None, skip: int = 0, distance_bias_mm: float = 0.0,
@@ -378,9 +390,7 @@ def plan_path(profile: Profile, position: RobotPosition, kind: PlanKind | str, c
         return plan
     if count < 1:
         raise InputError(f"count: expected a positive number of samples, got {count}")
-    lo, hi = profile.sensor_range * 1e3
-    if fixed_distance_mm and not lo <= fixed_distance_mm <= hi:
-        raise InputError(f"fixed distance: expected 0 (random) or {lo:g} to {hi:g} mm, got {fixed_distance_mm:g}")
+    check_fixed_distance(profile, fixed_distance_mm)
     cone = settings.cone_deg if random_orientation else 0.0
     generator = PoseGenerator(profile, rng, cone, fixed_distance_mm)
     sequence = [k for k in planes for _ in range(count)][skip:]

@@ -42,6 +42,7 @@ from ..sampling import (
     RunSnapshot,
     SampleRow,
     SamplingRun,
+    check_fixed_distance,
     measure_distance_bias,
     parse_planes,
     plan_path,
@@ -142,12 +143,14 @@ def check_poses(profile: Profile, request: PoseRequest) -> CheckedPoses:
     ------
     InputError
         Plates the profile lacks, random-pose options with a pose file, a pose
-        file that cannot be read or has no pose on the plates, or no count.
+        file that cannot be read or has no pose on the plates, no count, or
+        a fixed distance outside the sensor's range.
     """
     planes = parse_planes(request.planes, len(profile.planes))
     if request.poses is None:
         if request.count is None or request.count < 1:
             raise InputError(f"count: expected a positive number of samples per plane, got {request.count}")
+        check_fixed_distance(profile, request.fixed_distance_mm)
         return CheckedPoses(request, tuple(planes))
     if request.seed is not None:
         raise InputError("--seed chooses random poses; it does not apply to --poses")
