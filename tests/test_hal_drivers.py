@@ -66,7 +66,9 @@ def test_open_cell_through_the_emulators_moves_the_robot(emulated, profile):
         rows = np.array([[50 * k, 50 * k, 0, 0, 0, 0] for k in range(1, 11)])  # the beam stays on the plate
         hw.motion.follow(rows)
         assert hw.motion.wait_idle(2.0)
-        assert hw.motion.wait_cycles(40, 2.0)  # the servo lag settles
+        # The servo lag settles (to well under the 1 nm of the protocol: 40 cycles leave 1e-6 of the last step,
+        # about 1 nm of distance, which a loaded machine's lagging emulator can leave undone).
+        assert hw.motion.wait_cycles(200, 5.0)
         status = hw.status()
         assert np.array_equal(status.current - status.reference, rows[-1])
         assert status.connection == "connected" and status.fault is None
