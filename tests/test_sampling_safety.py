@@ -167,7 +167,8 @@ def emulators(mc70):
 def emulated_request(profile, rt, laser, out, count, resume=False, local_port=0):
     cell = CellSpec.parse(f"udp://127.0.0.1:{rt.port}?local_port={local_port}", f"serial://{laser.path}?baud=115200")
     fast = dataclasses.replace(profile, sampling=dataclasses.replace(profile.sampling, buffer_size=20))
-    return SamplingRequest(fast, cell, out, PoseRequest(count, seed=4), resume, period=FAST, reply_timeout=1.0)
+    # 2 ms cycles: half the datagrams of 1 ms, for an emulator that shares its process with the test.
+    return SamplingRequest(fast, cell, out, PoseRequest(count, seed=4), resume, period=0.002, reply_timeout=1.0)
 
 
 def run_until(session, samples):

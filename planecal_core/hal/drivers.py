@@ -192,7 +192,10 @@ class ZsLaser:
                 transport.drain(transport.timeout)
             else:
                 transport.discard_input()
-            transport.write(zs_protocol.encode_request())
+            if not transport.write(zs_protocol.encode_request()):
+                failure = LaserSilent(f"laser {self.name}: does not take a measurement request "
+                                      f"({attempt + 1} tries)")
+                continue
             frame = transport.read_until(zs_protocol.TERMINATOR, MAX_FRAME)
             if not frame:
                 failure = LaserSilent(f"laser {self.name}: no answer to {attempt + 1} measurement requests")

@@ -168,11 +168,15 @@ class SerialTransport:
         reason = getattr(exc, "strerror", None) or (exc.args[-1] if exc.args else exc)
         return ConnectionLost(f"{self.url}: connection lost ({reason})")
 
-    def write(self, data: bytes) -> None:
+    def write(self, data: bytes) -> bool:
+        """Send `data`; False when the port would not take it within the timeout (a stalled device)."""
         try:
             self.port.write(data)
+        except serial.SerialTimeoutException:
+            return False
         except _PORT_ERRORS as exc:
             raise self._lost(exc) from None
+        return True
 
     def read_until(self, terminator: bytes, size: int) -> bytes:
         """Bytes up to and including `terminator`, at most `size`; fewer on timeout."""

@@ -77,6 +77,9 @@ class RtEmulator:
         self._peer: tuple[str, int] | None = None
         self._last_command = -math.inf
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # The largest buffer the system grants: an emulator held up by the rest of its process must not
+        # drop commands the real RT system would have received (a dropped one reads as a bit-jump).
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
         self.sock.bind((host, port))
         self.malformed = 0
         self._stop = threading.Event()

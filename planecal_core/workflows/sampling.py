@@ -57,6 +57,9 @@ if TYPE_CHECKING:
 #: Said before the robot first moves.
 SAFETY = ("The robot moves now. The teach pendant's enabling switch is the safety device, not this program: "
           "release it to stop. Ctrl-C stops the path within one cycle.")
+#: The longest motion cycle a request may ask for, s (the real cell's is `CYCLE`; shorter ones only
+#: against a simulation, `Motion` checks).
+MAX_PERIOD = 1.0
 #: How often the session looks at a run it follows, s.
 FOLLOW_PERIOD = 0.05
 
@@ -313,8 +316,8 @@ def _check_seed(seed: Seed) -> None:
 
 
 def _check_timing(request: SamplingRequest) -> None:
-    if not (math.isfinite(request.period) and 0 < request.period <= CYCLE):
-        raise InputError(f"cycle: expected a period above 0 and at most {CYCLE * 1e3:g} ms, got "
+    if not (math.isfinite(request.period) and 0 < request.period <= MAX_PERIOD):
+        raise InputError(f"cycle: expected a period above 0 and at most {MAX_PERIOD * 1e3:g} ms, got "
                          f"{request.period * 1e3:g} ms")
     if not (math.isfinite(request.reply_timeout) and request.reply_timeout > 0):
         raise InputError(f"reply timeout: expected a positive number of seconds, got {request.reply_timeout!r}")
