@@ -155,9 +155,13 @@ def test_a_run_that_never_samples_leaves_no_file(mc70, tmp_path):
 
 @pytest.fixture
 def emulators(mc70):
+    from planecal_core.encoder import counts_from_joints
+    from planecal_core.sampling import calibration_joints
     from planecal_core.sim import LaserEmulator, RtEmulator, SimCell
 
-    cell = SimCell(mc70, seed=6)
+    # At the calibration position already: the runs' first moves are short.
+    start = np.rint(counts_from_joints(calibration_joints(mc70), mc70.zero, mc70.gain, mc70.coupling))
+    cell = SimCell(mc70, seed=6, start_counts=start)
     rt, laser = RtEmulator(cell).start(), LaserEmulator(cell).start()
     yield cell, rt, laser
     rt.close()
