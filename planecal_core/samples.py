@@ -469,7 +469,7 @@ class SampleWriter:
         try:
             exists = os.fstat(self._fd).st_size > 0
             if exists and not resume:
-                raise InputError(f"{self.path}: file exists (use resume to continue it, or choose another name)")
+                raise InputError(f"{self.path}: file exists (continue it with --resume, or choose another name)")
             if exists:
                 self._mend_last_line(self._fd)
                 existing = load_samples(self.path)

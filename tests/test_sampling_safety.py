@@ -90,11 +90,14 @@ def test_a_file_another_run_writes_is_refused_before_the_cell_opens(no_motion, t
     with SampleWriter(out, resume=True):  # another run holds it
         for more in (("--resume",), ()):
             assert sample(out, *more) == 2
-            line = one_line(capsys)
-            assert str(out) in line and ("in use by another sampling run" in line or "file exists" in line)
-        assert sample(out, "--resume") == 2
-        assert f"{out}: in use by another sampling run" in one_line(capsys)
+            assert one_line(capsys) == (f"planecal sample: {out}: in use by another sampling run (the file is "
+                                        "locked); wait for it to end, or choose another file")
     assert len(load_samples(out)) == 1  # nothing written by the refused runs
+    new = tmp_path / "new.txt"
+    with SampleWriter(new):  # a new file, its first sample not yet taken
+        assert sample(new) == 2
+        assert f"{new}: in use by another sampling run" in one_line(capsys)
+    assert not new.exists()  # the other run wrote nothing: it leaves nothing
 
 
 def test_two_resumed_runs_on_one_file_never_both_write(mc70, tmp_path, capsys):
