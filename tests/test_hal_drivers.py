@@ -300,7 +300,8 @@ def test_a_closed_pty_is_connection_lost_naming_the_laser(scripted):
 def test_the_rt_socket_binds_the_interface_that_reaches_the_rt_host():
     transport = UdpTransport("127.0.0.1", 5555, 0)
     try:
-        assert transport.local_host == "127.0.0.1"  # not 0.0.0.0: no other network hears the PC's port
+        # Not 0.0.0.0: no other network hears the PC's port.
+        assert transport.sock.getsockname()[0] == transport.local_host == "127.0.0.1"
     finally:
         transport.close()
     everywhere = UdpTransport("127.0.0.1", 5555, 0, local_host="")
@@ -308,3 +309,18 @@ def test_the_rt_socket_binds_the_interface_that_reaches_the_rt_host():
         assert everywhere.local_host == "0.0.0.0"
     finally:
         everywhere.close()
+
+
+def test_the_rt_socket_for_a_remote_host_binds_the_interface_of_its_route():
+    from planecal_core.errors import DeviceError
+    from planecal_core.hal.transports import local_address_for
+
+    try:
+        address = local_address_for("192.0.2.1", 5555)  # TEST-NET-1: routed (by default) but never answers
+    except DeviceError:
+        pytest.skip("this machine has no route off loopback")
+    transport = UdpTransport("192.0.2.1", 5555, 0)
+    try:
+        assert transport.local_host == address and address not in ("0.0.0.0", "127.0.0.1")
+    finally:
+        transport.close()
