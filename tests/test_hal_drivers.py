@@ -301,7 +301,8 @@ def test_the_rt_socket_binds_the_interface_that_reaches_the_rt_host():
     transport = UdpTransport("127.0.0.1", 5555, 0)
     try:
         # Not 0.0.0.0: no other network hears the PC's port.
-        assert transport.sock.getsockname()[0] == transport.local_host == "127.0.0.1"
+        assert transport.sock.getsockname()[0] == "127.0.0.1"
+        assert transport.local_host == "127.0.0.1"
     finally:
         transport.close()
     everywhere = UdpTransport("127.0.0.1", 5555, 0, local_host="")
