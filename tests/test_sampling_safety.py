@@ -213,9 +213,17 @@ def test_stopped_then_resumed_against_one_emulator_completes_the_file_in_order(m
     assert np.array_equal(final.counts, good)
 
 
-def test_a_laser_lost_mid_run_is_one_line_exit_1_and_keeps_the_rows(mc70, emulators, tmp_path):
+def close_laser_pty(laser):
+    """End the emulated ZS's side of its pty, as an unplugged adapter or an ended emulator does."""
     import os
 
+    laser._stop.set()
+    laser._thread.join()
+    os.close(laser.master)  # EIO on the driver's side from now on
+    laser.master = os.open(os.devnull, os.O_RDONLY)  # for the fixture's close
+
+
+def test_a_laser_lost_mid_run_is_one_line_exit_1_and_keeps_the_rows(mc70, emulators, tmp_path):
     cell, rt, laser = emulators
     out = tmp_path / "run.txt"
     session = start_sampling(emulated_request(mc70, rt, laser, out, 6))
@@ -224,13 +232,41 @@ def test_a_laser_lost_mid_run_is_one_line_exit_1_and_keeps_the_rows(mc70, emulat
         rows += [e.row for e in sampling_workflow.drain(session.events) if e.kind is SessionEventKind.SAMPLE]
         if rows and not lost:
             lost = True
-            laser._stop.set()
-            laser._thread.join()
-            os.close(laser.master)  # the pty's other end is gone: EIO on the driver's side
-            laser.master = os.open(os.devnull, os.O_RDONLY)  # for the fixture's close
+            close_laser_pty(laser)
     error = session.outcome().error
     assert error is not None and error.exit_code == 1
     assert str(error).startswith(f"laser {laser.path}: connection lost (") and "\n" not in str(error)
     assert session.cell.closed and not session.cell.motion.moving
     kept = load_samples(out)
     assert len(kept) + kept.bad_reads == session.outcome().samples + session.outcome().bad_reads >= 1
+
+
+def test_sample_cli_laser_lost_is_one_line_exit_1_and_keeps_the_rows(emulators, tmp_path, capsys, monkeypatch):
+    cell, rt, laser = emulators
+    out = tmp_path / "run.txt"
+    written = threading.Event()
+    append = SampleWriter.append
+
+    def append_and_tell(self, *args, **kwargs):
+        append(self, *args, **kwargs)
+        written.set()
+
+    monkeypatch.setattr(SampleWriter, "append", append_and_tell)
+
+    def unplug():
+        if written.wait(60):
+            close_laser_pty(laser)
+
+    unplugging = threading.Thread(target=unplug, daemon=True)
+    unplugging.start()
+    code = main(["sample", "--profile", str(MC70), "--count", "4", "--seed", "4", "--rt", f"127.0.0.1:{rt.port}",
+                 "--local-port", "0", "--laser", laser.path, "--out", str(out)])
+    unplugging.join(5)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1, err
+    assert err[-1] in (f"planecal sample: laser {laser.path}: connection lost ({why})"
+                       for why in ("Input/output error", "device disconnected"))
+    assert "Traceback" not in "\n".join(err)
+    kept = load_samples(out)
+    assert 1 <= len(kept) + kept.bad_reads < 4
+    assert f"{len(kept)} samples and {kept.bad_reads} bad reads written to {out}" in err[-2]

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import contextlib
 import ipaddress
+import os
+import re
 import select
 import socket
 import termios
@@ -165,7 +167,14 @@ class SerialTransport:
             raise DeviceError(f"{url}: cannot open serial port: {exc}") from None
 
     def _lost(self, exc: Exception) -> ConnectionLost:
-        reason = getattr(exc, "strerror", None) or (exc.args[-1] if exc.args else exc)
+        # The OS's reason when there is one (pyserial puts it in its message as "[Errno 5] ...").
+        code = getattr(exc, "errno", None)
+        if isinstance(exc, termios.error) and exc.args:
+            code = exc.args[0]
+        found = re.search(r"\[Errno (\d+)\]", str(exc))
+        if code is None and found:
+            code = int(found.group(1))
+        reason = os.strerror(code) if isinstance(code, int) else "device disconnected"
         return ConnectionLost(f"{self.url}: connection lost ({reason})")
 
     def write(self, data: bytes) -> bool:
