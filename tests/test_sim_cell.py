@@ -167,3 +167,12 @@ def test_the_rt_emulator_serves_successive_sessions_from_where_the_robot_was_lef
     finally:
         pc.close()
         emulator.close()
+
+
+def test_the_rt_emulator_refuses_ports_out_of_range_before_it_serves(profile):
+    from planecal_core.errors import InputError
+
+    with pytest.raises(InputError, match="reply port: expected 1 to 65535, got 70000"):
+        RtEmulator(at_calibration(profile), reply_port=70000)
+    with pytest.raises(InputError, match="rt port: expected 0 .* to 65535, got 99999"):
+        RtEmulator(at_calibration(profile), port=99999)

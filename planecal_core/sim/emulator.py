@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import InputError
 from ..hal import rt_protocol, zs_protocol
 from ..hal.faults import ProtocolError
 from ..hal.specs import SerialSpec, UdpSpec
@@ -56,6 +57,7 @@ class RtEmulator:
     port : int
         0 picks a free port (see `port`).
     reply_port : int, optional
+        1 to 65535.
     session_gap : float
         s of silence that end a session.
     clock : callable () -> float
@@ -65,10 +67,19 @@ class RtEmulator:
     ----------
     sessions : int
         Sessions served so far.
+
+    Raises
+    ------
+    InputError
+        A port out of range (before a thread could die of it at the first datagram).
     """
 
     def __init__(self, cell: SimCell, host: str = "127.0.0.1", port: int = 0, reply_port: int | None = None,
                  session_gap: float = SESSION_GAP, clock: Callable[[], float] = time.monotonic) -> None:
+        if not 0 <= port <= 65535:
+            raise InputError(f"rt port: expected 0 (any free one) to 65535, got {port}")
+        if reply_port is not None and not 0 < reply_port <= 65535:
+            raise InputError(f"reply port: expected 1 to 65535, got {reply_port}")
         self.cell = cell
         self.reply_port = reply_port
         self.session_gap = session_gap
