@@ -138,59 +138,34 @@ def test_closing_the_cell_mid_run_stops_motion_and_ends_the_run(profile, tmp_pat
     assert not np.array_equal(hw.sim.delta, plan.targets[0].delta)
 
 
-class ScriptedZs:
+class ScriptedZs(LaserEmulator):
     """A ZS controller on a pty that answers each request as a script says, for the driver's error paths.
 
     `script` is a list of callables, one per request: each gets the pty's master and writes the answer (or
-    nothing). `requests` is set once per request seen, so a test waits on it instead of sleeping.
+    nothing); a test waits on `wait_requests` instead of sleeping.
     """
 
     def __init__(self, script):
-        import os
         import threading
-        import tty
 
+        super().__init__(cell=None)
         self.script = list(script)
-        self.master, self.slave = os.openpty()
-        tty.setraw(self.slave)
-        self.path = os.ttyname(self.slave)
-        self.seen = 0
         self.seen_changed = threading.Condition()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._serve, daemon=True)
-        self._thread.start()
+        self.start()
 
-    def _serve(self):
-        import os
-        import select
+    def answer(self):
+        if self.script:
+            self.script.pop(0)(self.master)
+        with self.seen_changed:
+            self.seen_changed.notify_all()
 
-        pending = b""
-        while not self._stop.is_set():
-            if not select.select([self.master], [], [], 0.02)[0]:
-                continue
-            try:
-                pending += os.read(self.master, 1024)
-            except OSError:
-                return
-            *requests, pending = pending.split(b"\r")
-            for _ in requests:
-                with self.seen_changed:
-                    self.seen += 1
-                    self.seen_changed.notify_all()
-                if self.script:
-                    self.script.pop(0)(self.master)
+    @property
+    def seen(self):
+        return self.requests
 
     def wait_requests(self, n, timeout=5.0):
         with self.seen_changed:
-            return self.seen_changed.wait_for(lambda: self.seen >= n, timeout)
-
-    def close(self):
-        import os
-
-        self._stop.set()
-        self._thread.join()
-        os.close(self.master)
-        os.close(self.slave)
+            return self.seen_changed.wait_for(lambda: self.requests >= n, timeout)
 
 
 def answer(mm):
@@ -278,23 +253,18 @@ def test_a_laser_silent_to_every_retry_is_laser_silent(scripted):
 
 
 def test_a_closed_pty_is_connection_lost_naming_the_laser(scripted):
-    import os
-
     from planecal_core.hal import ConnectionLost
 
     zs, driver = scripted(answer(80.0))
     try:
         assert driver.read() == pytest.approx(80.0, abs=1e-6)
-        zs._stop.set()
-        zs._thread.join()
-        os.close(zs.master)  # the emulator or the adapter is gone
+        zs.unplug()
         with pytest.raises(ConnectionLost) as caught:
             driver.read()
         assert str(caught.value).startswith(f"laser {zs.path}: connection lost (")
         assert "\n" not in str(caught.value)
     finally:
         driver.close()
-        zs.master = os.open(os.devnull, os.O_RDONLY)  # for the fixture's close
 
 
 def test_the_rt_socket_binds_the_interface_that_reaches_the_rt_host():

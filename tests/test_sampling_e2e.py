@@ -1,5 +1,6 @@
 """End to end: sample the simulated cell, calibrate, recover its hidden joint offsets."""
 
+import contextlib
 import subprocess
 import sys
 
@@ -102,13 +103,22 @@ def test_60_poses_through_the_emulators_recover_joints_2_to_5(profile, tmp_path)
     assert_offsets_recovered(profile, out, cell.truth)
 
 
-@pytest.mark.slow
-def test_cli_sample_against_cli_emulate_at_100_hz(tmp_path):
+@contextlib.contextmanager
+def cli_emulator():
+    """``planecal emulate rt laser`` in a process of its own: yields (HOST:PORT of the RT system, the laser's pty)."""
     emulator = subprocess.Popen([sys.executable, "-m", "planecal_core.cli", "emulate", "rt", "laser", "--profile",
                                  PROFILE, "--rt-port", "0", "--seed", "3"], stdout=subprocess.PIPE, text=True)
     try:
         rt = emulator.stdout.readline().split("udp://")[1].strip()
-        pty = emulator.stdout.readline().split("laser: ")[1].strip()
+        yield rt, emulator.stdout.readline().split("laser: ")[1].strip()
+    finally:
+        emulator.terminate()
+        emulator.wait(5)
+
+
+@pytest.mark.slow
+def test_cli_sample_against_cli_emulate_at_100_hz(tmp_path):
+    with cli_emulator() as (rt, pty):
         out = tmp_path / "cli.txt"
         done = subprocess.run([sys.executable, "-m", "planecal_core.cli", "sample", "--profile", PROFILE,
                                "--count", "2", "--rt", rt, "--local-port", "0", "--laser", pty, "--out", str(out)],
@@ -117,20 +127,13 @@ def test_cli_sample_against_cli_emulate_at_100_hz(tmp_path):
         assert "enabling switch" in done.stderr and "poses rejected by the collision check" in done.stderr
         samples = load_samples(out)
         assert len(samples) + samples.bad_reads == 2
-    finally:
-        emulator.terminate()
-        emulator.wait(5)
 
 
 @pytest.mark.slow
 def test_cli_sample_interrupted_then_resumed_against_one_cli_emulate(tmp_path):
     import signal
 
-    emulator = subprocess.Popen([sys.executable, "-m", "planecal_core.cli", "emulate", "rt", "laser", "--profile",
-                                 PROFILE, "--rt-port", "0", "--seed", "3"], stdout=subprocess.PIPE, text=True)
-    try:
-        rt = emulator.stdout.readline().split("udp://")[1].strip()
-        pty = emulator.stdout.readline().split("laser: ")[1].strip()
+    with cli_emulator() as (rt, pty):
         out = tmp_path / "cli.txt"
         cmd = [sys.executable, "-m", "planecal_core.cli", "sample", "--profile", PROFILE, "--count", "4", "--seed",
                "2", "--rt", rt, "--local-port", "0", "--laser", pty, "--out", str(out)]
@@ -148,11 +151,9 @@ def test_cli_sample_interrupted_then_resumed_against_one_cli_emulate(tmp_path):
         assert "interrupted: motion stopped" in err
         kept = load_samples(out)
         assert 1 <= len(kept) + kept.bad_reads < 4
+        # The same emulator, a new session: the robot is where the first run left it, no bit-jump.
         done = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=120)
         assert done.returncode == 0, done.stderr
         final = load_samples(out)
         assert len(final) + final.bad_reads == 4
         assert np.array_equal(final.counts[: len(kept)], kept.counts)
-    finally:
-        emulator.terminate()
-        emulator.wait(5)

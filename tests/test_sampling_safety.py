@@ -213,16 +213,6 @@ def test_stopped_then_resumed_against_one_emulator_completes_the_file_in_order(m
     assert np.array_equal(final.counts, good)
 
 
-def close_laser_pty(laser):
-    """End the emulated ZS's side of its pty, as an unplugged adapter or an ended emulator does."""
-    import os
-
-    laser._stop.set()
-    laser._thread.join()
-    os.close(laser.master)  # EIO on the driver's side from now on
-    laser.master = os.open(os.devnull, os.O_RDONLY)  # for the fixture's close
-
-
 def test_a_laser_lost_mid_run_is_one_line_exit_1_and_keeps_the_rows(mc70, emulators, tmp_path):
     cell, rt, laser = emulators
     out = tmp_path / "run.txt"
@@ -232,7 +222,7 @@ def test_a_laser_lost_mid_run_is_one_line_exit_1_and_keeps_the_rows(mc70, emulat
         rows += [e.row for e in sampling_workflow.drain(session.events) if e.kind is SessionEventKind.SAMPLE]
         if rows and not lost:
             lost = True
-            close_laser_pty(laser)
+            laser.unplug()
     error = session.outcome().error
     assert error is not None and error.exit_code == 1
     assert str(error).startswith(f"laser {laser.path}: connection lost (") and "\n" not in str(error)
@@ -255,7 +245,7 @@ def test_sample_cli_laser_lost_is_one_line_exit_1_and_keeps_the_rows(emulators, 
 
     def unplug():
         if written.wait(60):
-            close_laser_pty(laser)
+            laser.unplug()
 
     unplugging = threading.Thread(target=unplug, daemon=True)
     unplugging.start()

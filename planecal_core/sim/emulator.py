@@ -158,7 +158,7 @@ class LaserEmulator:
     """The Omron ZS controller on a pseudo-terminal.
 
     Answers every ``M\\r`` with the cell's laser reading; stays silent while
-    the cell's `laser_silent` is set.
+    the cell's `laser_silent` is set; `unplug` ends its side of the pty.
     """
 
     def __init__(self, cell: SimCell) -> None:
@@ -194,13 +194,28 @@ class LaserEmulator:
                 if request.strip() != zs_protocol.REQUEST.rstrip(zs_protocol.TERMINATOR):
                     continue
                 self.requests += 1
-                if self.cell.laser_silent:
-                    continue
-                os.write(self.master, zs_protocol.encode_reading(self.cell.laser_reading()))
+                self.answer()
 
-    def close(self) -> None:
+    def answer(self) -> None:
+        """Answer one measurement request: the cell's reading, or nothing while it is `laser_silent`.
+
+        Tests of the driver's error paths answer otherwise (late, partial or garbled frames).
+        """
+        if not self.cell.laser_silent:
+            os.write(self.master, zs_protocol.encode_reading(self.cell.laser_reading()))
+
+    def unplug(self) -> None:
+        """Fault injection: end the controller's side of the pty, so the driver's port fails (EIO) as an
+        unplugged adapter's does. Safe to call twice."""
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join()
-        os.close(self.master)
-        os.close(self._slave)
+        if self.master >= 0:
+            os.close(self.master)
+            self.master = -1
+
+    def close(self) -> None:
+        self.unplug()
+        if self._slave >= 0:
+            os.close(self._slave)
+            self._slave = -1
