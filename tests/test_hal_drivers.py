@@ -66,7 +66,9 @@ def test_open_cell_through_the_emulators_moves_the_robot(emulated, profile):
         rows = np.array([[50 * k, 50 * k, 0, 0, 0, 0] for k in range(1, 11)])  # the beam stays on the plate
         hw.motion.follow(rows)
         assert hw.motion.wait_idle(2.0)
-        assert hw.motion.wait_cycles(40, 2.0)  # the servo lag settles
+        # The servo lag settles (to well under the 1 nm of the protocol: 40 cycles leave 1e-6 of the last step,
+        # about 1 nm of distance, which a loaded machine's lagging emulator can leave undone).
+        assert hw.motion.wait_cycles(200, 5.0)
         status = hw.status()
         assert np.array_equal(status.current - status.reference, rows[-1])
         assert status.connection == "connected" and status.fault is None
@@ -134,3 +136,162 @@ def test_closing_the_cell_mid_run_stops_motion_and_ends_the_run(profile, tmp_pat
     # The path was cut short: the cell holds the last delta sent, short of the target.
     assert np.array_equal(hw.sim.delta, received[-1])
     assert not np.array_equal(hw.sim.delta, plan.targets[0].delta)
+
+
+class ScriptedZs(LaserEmulator):
+    """A ZS controller on a pty that answers each request as a script says, for the driver's error paths.
+
+    `script` is a list of callables, one per request: each gets the pty's master and writes the answer (or
+    nothing); a test waits on `wait_requests` instead of sleeping.
+    """
+
+    def __init__(self, script):
+        import threading
+
+        super().__init__(cell=None)
+        self.script = list(script)
+        self.seen_changed = threading.Condition()
+        self.start()
+
+    def answer(self):
+        if self.script:
+            self.script.pop(0)(self.master)
+        with self.seen_changed:
+            self.seen_changed.notify_all()
+
+    @property
+    def seen(self):
+        return self.requests
+
+    def wait_requests(self, n, timeout=5.0):
+        with self.seen_changed:
+            return self.seen_changed.wait_for(lambda: self.requests >= n, timeout)
+
+
+def answer(mm):
+    import os
+
+    from planecal_core.hal import zs_protocol
+
+    return lambda master: os.write(master, zs_protocol.encode_reading(mm))
+
+
+def raw(data):
+    import os
+
+    return lambda master: os.write(master, data)
+
+
+def silence(master):
+    pass
+
+
+@pytest.fixture
+def scripted():
+    made = []
+
+    def make(*script):
+        zs = ScriptedZs(script)
+        made.append(zs)
+        return zs, ZsLaser(SerialTransport(zs.path, 115200, 0.1))
+
+    yield make
+    for zs in made:
+        zs.close()
+
+
+def test_a_garbled_answer_is_asked_again_and_the_good_one_read(scripted):
+    zs, driver = scripted(raw(b"+00#2520000\r"), answer(92.52))
+    try:
+        assert driver.read() == pytest.approx(92.52, abs=1e-6)
+        assert zs.seen == 2 and driver.retried == 1
+    finally:
+        driver.close()
+
+
+def test_a_lost_answer_is_asked_again(scripted):
+    zs, driver = scripted(silence, answer(75.0))
+    try:
+        assert driver.read() == pytest.approx(75.0, abs=1e-6)
+        assert driver.retried == 1
+    finally:
+        driver.close()
+
+
+def test_a_late_answer_is_never_taken_for_the_next_ones(scripted):
+    # Request 1: a partial answer ("-"), its rest late, only once the driver has asked again; request 2 then
+    # gets its own answer as well. Whatever the driver reads, it must be the last request's 70 mm, never the
+    # late 80 - 12.52 = 67.48 mm of request 1.
+    zs, driver = scripted(raw(b"-"), lambda m: (raw(b"0012520000\r")(m), answer(71.0)(m)), answer(70.0),
+                          answer(70.0))
+    try:
+        assert driver.read() == pytest.approx(70.0, abs=1e-6)
+        assert driver.retried >= 2
+    finally:
+        driver.close()
+
+
+def test_a_whole_late_answer_is_dropped_as_out_of_step(scripted):
+    # Request 1 unanswered in time; its whole answer comes with the retry's: two frames for one request.
+    zs, driver = scripted(silence, lambda m: (answer(60.0)(m), answer(61.0)(m)), answer(62.0))
+    try:
+        assert driver.read() == pytest.approx(62.0, abs=1e-6)
+    finally:
+        driver.close()
+
+
+def test_a_laser_silent_to_every_retry_is_laser_silent(scripted):
+    from planecal_core.hal import LaserSilent
+
+    zs, driver = scripted()
+    try:
+        with pytest.raises(LaserSilent, match=r"laser /dev/\S+: no answer to 4 measurement requests"):
+            driver.read()
+        assert zs.wait_requests(4) and zs.seen == 4
+    finally:
+        driver.close()
+
+
+def test_a_closed_pty_is_connection_lost_naming_the_laser(scripted):
+    from planecal_core.hal import ConnectionLost
+
+    zs, driver = scripted(answer(80.0))
+    try:
+        assert driver.read() == pytest.approx(80.0, abs=1e-6)
+        zs.unplug()
+        with pytest.raises(ConnectionLost) as caught:
+            driver.read()
+        assert str(caught.value).startswith(f"laser {zs.path}: connection lost (")
+        assert "\n" not in str(caught.value)
+    finally:
+        driver.close()
+
+
+def test_the_rt_socket_binds_the_interface_that_reaches_the_rt_host():
+    transport = UdpTransport("127.0.0.1", 5555, 0)
+    try:
+        # Not 0.0.0.0: no other network hears the PC's port.
+        assert transport.sock.getsockname()[0] == "127.0.0.1"
+        assert transport.local_host == "127.0.0.1"
+    finally:
+        transport.close()
+    everywhere = UdpTransport("127.0.0.1", 5555, 0, local_host="")
+    try:
+        assert everywhere.local_host == "0.0.0.0"
+    finally:
+        everywhere.close()
+
+
+def test_the_rt_socket_for_a_remote_host_binds_the_interface_of_its_route():
+    from planecal_core.errors import DeviceError
+    from planecal_core.hal.transports import local_address_for
+
+    try:
+        address = local_address_for("192.0.2.1", 5555)  # TEST-NET-1: routed (by default) but never answers
+    except DeviceError:
+        pytest.skip("this machine has no route off loopback")
+    transport = UdpTransport("192.0.2.1", 5555, 0)
+    try:
+        assert transport.local_host == address and address not in ("0.0.0.0", "127.0.0.1")
+    finally:
+        transport.close()

@@ -8,14 +8,19 @@
 
 from __future__ import annotations
 
+import contextlib
 import ipaddress
+import os
+import re
 import select
 import socket
+import termios
 from typing import cast
 
 import serial
 
 from ..errors import DeviceError
+from .faults import ConnectionLost
 
 
 def is_loopback_host(host: str) -> bool:
@@ -34,6 +39,28 @@ def is_loopback_host(host: str) -> bool:
         return False
 
 
+def local_address_for(host: str, port: int) -> str:
+    """The address of this machine's interface that reaches `host` (an IPv4 address).
+
+    The loopback address for a host on loopback; otherwise the address the
+    routing table picks, found by connecting a UDP socket (which sends
+    nothing) and reading its name.
+
+    Raises
+    ------
+    DeviceError
+        No route to `host`.
+    """
+    if is_loopback_host(host):
+        return "127.0.0.1"
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        try:
+            probe.connect((host, port))
+        except OSError as exc:
+            raise DeviceError(f"udp://{host}:{port}: no route to the host: {exc.strerror or exc}") from None
+        return str(probe.getsockname()[0])
+
+
 class UdpTransport:
     """A UDP socket bound to a local port, exchanging datagrams with one peer.
 
@@ -45,17 +72,21 @@ class UdpTransport:
         The peer's port.
     local_port : int
         Port to receive on; 0 picks a free one.
-    local_host : str
-        Address to bind; "" for every interface.
+    local_host : str, optional
+        Address to bind; by default that of the interface that reaches the
+        peer (`local_address_for`), so the PC listens on no other network;
+        "" for every interface.
     """
 
-    def __init__(self, host: str, port: int, local_port: int = 0, local_host: str = "") -> None:
+    def __init__(self, host: str, port: int, local_port: int = 0, local_host: str | None = None) -> None:
         try:
             infos = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
         except OSError as exc:
             raise DeviceError(f"udp://{host}:{port}: cannot resolve {host!r}: {exc}") from None
         # An AF_INET address: (host, port).
         self.remote = cast("tuple[str, int]", infos[0][4])
+        if local_host is None:
+            local_host = local_address_for(*self.remote)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.bind((local_host, local_port))
@@ -68,6 +99,11 @@ class UdpTransport:
     def local_port(self) -> int:
         """The port this socket receives on."""
         return self.sock.getsockname()[1]
+
+    @property
+    def local_host(self) -> str:
+        """The address this socket is bound to ("0.0.0.0" for every interface)."""
+        return str(self.sock.getsockname()[0])
 
     @property
     def is_loopback(self) -> bool:
@@ -100,8 +136,16 @@ class UdpTransport:
         self.sock.close()
 
 
+#: What a serial port raises when its device is gone (a pty closed: EIO; a USB adapter unplugged):
+#: pyserial's own errors, the OS's, and termios's (``tcflush`` of a closed pty).
+_PORT_ERRORS: tuple[type[Exception], ...] = (serial.SerialException, OSError, termios.error)
+
+
 class SerialTransport:
     """A serial port, 8N1 by default.
+
+    Every failure of the port once open (the device gone, a pty closed) is
+    `ConnectionLost`, naming the port.
 
     Parameters
     ----------
@@ -115,30 +159,60 @@ class SerialTransport:
     def __init__(self, url: str, baudrate: int = 115200, timeout: float = 0.1, bytesize: int = 8, parity: str = "N",
                  stopbits: int = 1) -> None:
         self.url = url
+        self.timeout = timeout
         try:
             self.port = serial.serial_for_url(url, baudrate=baudrate, bytesize=bytesize, parity=parity,
                                               stopbits=stopbits, timeout=timeout, write_timeout=timeout)
         except (serial.SerialException, ValueError) as exc:
             raise DeviceError(f"{url}: cannot open serial port: {exc}") from None
 
-    def write(self, data: bytes) -> None:
+    def _lost(self, exc: Exception) -> ConnectionLost:
+        # The OS's reason when there is one (pyserial puts it in its message as "[Errno 5] ...").
+        code = getattr(exc, "errno", None)
+        if isinstance(exc, termios.error) and exc.args:
+            code = exc.args[0]
+        found = re.search(r"\[Errno (\d+)\]", str(exc))
+        if code is None and found:
+            code = int(found.group(1))
+        reason = os.strerror(code) if isinstance(code, int) else "device disconnected"
+        return ConnectionLost(f"{self.url}: connection lost ({reason})")
+
+    def write(self, data: bytes) -> bool:
+        """Send `data`; False when the port would not take it within the timeout (a stalled device)."""
         try:
             self.port.write(data)
-        except serial.SerialException as exc:
-            raise DeviceError(f"{self.url}: cannot write: {exc}") from None
+        except serial.SerialTimeoutException:
+            return False
+        except _PORT_ERRORS as exc:
+            raise self._lost(exc) from None
+        return True
 
     def read_until(self, terminator: bytes, size: int) -> bytes:
         """Bytes up to and including `terminator`, at most `size`; fewer on timeout."""
         try:
             return self.port.read_until(terminator, size)
-        except serial.SerialException as exc:
-            raise DeviceError(f"{self.url}: cannot read: {exc}") from None
+        except _PORT_ERRORS as exc:
+            raise self._lost(exc) from None
+
+    def drain(self, quiet: float) -> bytes:
+        """Every byte that arrives until none has for `quiet` s; what was read."""
+        got = b""
+        try:
+            self.port.timeout = quiet
+            while chunk := self.port.read(4096):
+                got += chunk
+            self.port.timeout = self.timeout
+        except _PORT_ERRORS as exc:
+            raise self._lost(exc) from None
+        return got
 
     def discard_input(self) -> None:
         try:
             self.port.reset_input_buffer()
-        except serial.SerialException as exc:
-            raise DeviceError(f"{self.url}: {exc}") from None
+        except _PORT_ERRORS as exc:
+            raise self._lost(exc) from None
 
     def close(self) -> None:
-        self.port.close()
+        # A port whose device is gone may fail to close too: it is closed all the same.
+        with contextlib.suppress(*_PORT_ERRORS):
+            self.port.close()
