@@ -310,12 +310,15 @@ BASE = {
     "emulate": ["emulate", "rt", "--profile", str(MC70)],
     "sample": ["sample", "--profile", str(MC70), "--count", "1", "--out", "s.txt"],
     "tui": ["tui"],
+    "validate": ["validate", str(EXAMPLE_SAMPLES), "--profile", str(MC70)],
+    "compensate": ["compensate", str(EXAMPLE_SAMPLES), "--profile", str(MC70), "--nominal", str(MC70),
+                   "--out", "c.txt"],
 }
 #: Commands run to the end when their options parse (quick ones), but for options naming a file to write.
 RUN = ("calibrate", "plan")
 WRITES = ("--out", "--save-profile")
 #: Options naming a file to read: a refusal names the file, not the option.
-READS = ("--profile", "--compare")
+READS = ("--profile", "--compare", "--nominal")
 
 
 def options_of(parser: argparse.ArgumentParser) -> list[tuple[str, str]]:
