@@ -4,6 +4,7 @@ import asyncio
 import re
 
 import pytest
+from textual.widgets import RadioSet
 
 from planecal_tui.app import ACTIONS
 from planecal_tui.screens import ConfirmDialog, HelpDialog, OptimizationScreen
@@ -116,6 +117,11 @@ async def test_path_choice_and_checkboxes_show_their_state_without_colour(tmp_pa
         # One path is chosen: one filled dot, the others hollow.
         assert sum("\u25cf" in text for text in chosen) == 1
         assert sum("\u25cb" in text for text in chosen) == len(chosen) - 1
+        # Choosing another path unchooses the last, on screen and in what Generate plans.
+        await pilot.click("#kind-calibration")
+        await pilot.click("#kind-samples")
+        assert [button.value for button in screen.query_one("#kind").query(Choice)] == [False, False, True]
+        assert screen.query_one("#kind", RadioSet).pressed_button is screen.query_one("#kind-samples")
         random = screen.query_one("#random")
         assert "X" in str(random.render())
         random.toggle()

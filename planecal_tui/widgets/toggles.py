@@ -15,7 +15,12 @@ from textual.widgets._toggle_button import ToggleButton
 
 
 class _ShowsState(ToggleButton):
-    """A toggle whose inner glyph is `ON` or `OFF`."""
+    """A toggle whose inner glyph is `ON` or `OFF`.
+
+    Listed after the Textual class it changes: Textual takes a widget's CSS
+    type names (which `RadioSet` queries and the default styles select) from
+    the first base of each class only.
+    """
 
     ON: ClassVar[str]
     OFF: ClassVar[str]
@@ -29,14 +34,14 @@ class _ShowsState(ToggleButton):
         super().watch_value()
 
 
-class Check(_ShowsState, Checkbox):
+class Check(Checkbox, _ShowsState):
     """A checkbox drawn with ``X`` when on and blank when off."""
 
     ON = "X"
     OFF = " "
 
 
-class Choice(_ShowsState, RadioButton):
+class Choice(RadioButton, _ShowsState):
     """A radio button drawn with a filled dot when chosen and a hollow one when not."""
 
     ON = "\u25cf"
