@@ -310,7 +310,8 @@ class BeamState:
         return np.einsum("ij,ij->i", self.n_tildes, self.beams)
 
 
-def _chunks(n: int, size: int | None = None) -> Iterator[slice]:
+def chunks(n: int, size: int | None = None) -> Iterator[slice]:
+    """Slices of at most `size` (default `CHUNK`) of `n` samples, in order."""
     size = CHUNK if size is None else size
     return (slice(start, min(start + size, n)) for start in range(0, n, size))
 
@@ -383,7 +384,7 @@ class SystemModel:
         """
         distances = np.empty(len(planes))
         J = np.empty((len(planes), self.layout.size)) if jacobian else None
-        for chunk in _chunks(len(planes)):
+        for chunk in chunks(len(planes)):
             g = self._geometry(x, actuators[chunk], planes[chunk])
             distances[chunk] = g.distances
             if J is not None:
@@ -422,7 +423,7 @@ class SystemModel:
         if state.jacobian is not None and np.array_equal(x, state.x) and np.array_equal(planes, state.planes):
             return state.jacobian
         J = np.empty((len(planes), self.layout.size))
-        for chunk in _chunks(len(planes)):
+        for chunk in chunks(len(planes)):
             g = self._geometry(x, state.actuators[chunk], planes[chunk])
             J[chunk] = self._jacobian_rows(x, g, planes[chunk]).T
         return J
@@ -454,49 +455,3 @@ class SystemModel:
             for k in range(lay.n_planes):
                 Jt[lay.plane(k)] = dd_dn if lay.n_planes == 1 else np.where(planes == k, dd_dn, 0.0)
         return Jt
-
-    def jacobian_factor(self, x: NDArray[np.float64], actuators: NDArray[np.float64], planes: NDArray[np.intp],
-                        residuals: NDArray[np.float64], used: NDArray[np.bool_] | None = None,
-                        ) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
-        """The Jacobian of the samples in use reduced to a square factor, without holding it (memory: size^2).
-
-        A QR factorisation accumulated chunk by chunk, ``J = Q R``: ``R^T R =
-        J^T J`` and ``R^T (Q^T r) = J^T r``, so `solver.Linearization.at`
-        gives the same steps, covariance and singular values from
-        ``(R, Q^T r)`` as from ``(J, r)`` (with its variance given, the
-        residual sum of squares over the degrees of freedom), and the
-        normal equations' squared condition number is never formed.
-
-        Parameters
-        ----------
-        x : ndarray, shape (size,)
-        actuators : ndarray, shape (n_samples, 6)
-        planes : ndarray, shape (n_samples,), int
-        residuals : ndarray, shape (n_samples,)
-            Measured minus predicted distances at `x`, m.
-        used : ndarray, shape (n_samples,), bool, optional
-            The samples to include (default all).
-
-        Returns
-        -------
-        R : ndarray, shape (size, size)
-            Upper triangular.
-        qtr : ndarray, shape (size,)
-            ``Q^T r``.
-        rss : float
-            ``r . r`` of the samples in use, m^2.
-        """
-        size = self.layout.size
-        factor = np.zeros((0, size + 1))
-        rss = 0.0
-        for chunk in _chunks(len(planes)):
-            keep = slice(None) if used is None else used[chunk]
-            rows = self._jacobian_rows(x, self._geometry(x, actuators[chunk][keep], planes[chunk][keep]),
-                                       planes[chunk][keep]).T
-            r = residuals[chunk][keep]
-            rss += float(r @ r)
-            # The R factor of [J r] so far and of this chunk's rows: its last column is Q^T r.
-            factor = np.asarray(np.linalg.qr(np.vstack([factor, np.column_stack([rows, r])]), mode="r"))
-        square = np.zeros((size + 1, size + 1))
-        square[: len(factor)] = factor
-        return square[:size, :size], square[:size, size], rss

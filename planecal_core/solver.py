@@ -14,7 +14,7 @@ millimetres of systematic error would otherwise flag good samples.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Collection, Sequence
+from collections.abc import Callable, Collection, Iterator, Sequence
 from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import TYPE_CHECKING, Any, TypeVar
@@ -22,8 +22,9 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from . import model as model_module
 from .errors import FitError, InputError
-from .model import Parameter, ParameterKind, SystemModel, actuators_from_counts
+from .model import Parameter, ParameterKind, SystemModel, actuators_from_counts, chunks
 
 if TYPE_CHECKING:
     from .model import BeamState
@@ -180,6 +181,21 @@ def _scaled_svd(J: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np
     return scale, S, Vt
 
 
+def _row_chunks(J: NDArray[np.float64], r: NDArray[np.float64], rows: NDArray[np.bool_], free: NDArray[np.bool_],
+                all_free: bool, weights: NDArray[np.float64] | None,
+                ) -> Iterator[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """The rows in use of `J` (free columns) and `r`, a chunk at a time, times the square root of their weights."""
+    for chunk in chunks(len(r)):
+        keep = rows[chunk]
+        Jc, rc = J[chunk][keep], r[chunk][keep]
+        if not all_free:
+            Jc = Jc[:, free]
+        if weights is not None:
+            root = np.sqrt(weights[chunk][keep])
+            Jc, rc = Jc * root[:, None], rc * root
+        yield Jc, rc
+
+
 def _clearly_full_rank(eigenvalues: NDArray[np.float64]) -> bool:
     """No eigenvalue of a scaled normal matrix (descending, (n,)) near the null threshold."""
     return bool(eigenvalues[-1] > (CLEARLY_FULL_RANK**2) * eigenvalues[0])
@@ -243,27 +259,76 @@ class Linearization:
         Linearization
         """
         free = np.ones(J.shape[1], dtype=bool) if free is None else free
-        Jf = _take(J, free, axis=1)
-        # The eigen-decomposition of the scaled normal matrix is several times
-        # cheaper than an SVD of the tall Jacobian, and exact enough while the
-        # problem is clearly full rank.
-        normal = Jf.T @ Jf
-        scale = np.sqrt(np.diag(normal))
-        scale[scale == 0] = 1.0
-        w, V = np.linalg.eigh(normal / np.outer(scale, scale))
-        w, V = np.maximum(w[::-1], 0.0), V[:, ::-1]
-        if not _clearly_full_rank(w):
-            # Near a null direction the normal matrix has lost half the digits; the SVD keeps them.
-            scale, S, Vt = _scaled_svd(Jf)
-            w, V = S**2, Vt.T
         if residuals is None:
             if variance is None:
                 raise ValueError("a linearization without residuals needs the variance of one reading")
-            return cls(free, float(variance), scale, w, V, np.zeros(len(w)))
+            return cls.of_rows(J, np.zeros(len(J)), np.ones(len(J), dtype=bool), free, variance=variance,
+                               with_step=False)
+        return cls.of_rows(J, residuals, np.ones(len(J), dtype=bool), free, variance=variance)
+
+    @classmethod
+    def of_rows(cls, J: NDArray[np.float64], residuals: NDArray[np.float64], rows: NDArray[np.bool_],
+                free: NDArray[np.bool_], weights: NDArray[np.float64] | None = None, variance: float | None = None,
+                with_step: bool = True) -> Linearization:
+        """Linearization of some rows of a Jacobian, weighted, without copying it.
+
+        The normal matrix ``J^T W J`` and ``J^T W r`` are summed a chunk of
+        rows at a time (`model.chunks`), so that millions of samples cost no
+        more memory than their Jacobian itself.
+
+        Parameters
+        ----------
+        J : ndarray, shape (n_samples, n_params)
+        residuals : ndarray, shape (n_samples,)
+            Measured minus predicted distances, m.
+        rows : ndarray, shape (n_samples,), bool
+            The samples to linearize.
+        free : ndarray, shape (n_params,), bool
+            The columns to linearize.
+        weights : ndarray, shape (n_samples,), optional
+            Of each sample's squared residual (default 1).
+        variance : float, optional
+            As for `at`, with the weighted residual sum of squares.
+        with_step : bool
+            False: no step (the residuals are not used).
+
+        Returns
+        -------
+        Linearization
+        """
+        all_free = bool(free.all())
+        n_free = int(free.sum())
+        normal = np.zeros((n_free, n_free))
+        jtr = np.zeros(n_free)
+        rss, n_rows = 0.0, 0
+        for Jc, rc in _row_chunks(J, residuals, rows, free, all_free, weights):
+            normal += Jc.T @ Jc
+            jtr += rc @ Jc
+            rss += float(rc @ rc)
+            n_rows += len(rc)
+        scale = np.sqrt(np.diag(normal))
+        scale[scale == 0] = 1.0
+        # The eigen-decomposition of the scaled normal matrix is several times
+        # cheaper than an SVD of the tall Jacobian, and exact enough while the
+        # problem is clearly full rank.
+        w, V = np.linalg.eigh(normal / np.outer(scale, scale))
+        w, V = np.maximum(w[::-1], 0.0), V[:, ::-1]
+        if not _clearly_full_rank(w):
+            # Near a null direction the normal matrix has lost half the digits; the R factor of the
+            # scaled Jacobian keeps them (its singular values and vectors are the Jacobian's).
+            factor = np.zeros((0, n_free))
+            for Jc, _ in _row_chunks(J, residuals, rows, free, all_free, weights):
+                factor = np.asarray(np.linalg.qr(np.vstack([factor, Jc / scale]), mode="r"))
+            square = np.zeros((n_free, n_free))
+            square[: len(factor)] = factor
+            _, S, Vt = np.linalg.svd(square)
+            w, V = S**2, Vt.T
+        if not with_step:
+            return cls(free, float("nan") if variance is None else float(variance), scale, w, V, np.zeros(len(w)))
         if variance is None:
-            dof = len(residuals) - len(w)
-            variance = float(residuals @ residuals) / dof if dof > 0 else float("nan")
-        return cls(free, float(variance), scale, w, V, V.T @ ((residuals @ Jf) / scale))
+            dof = n_rows - n_free
+            variance = rss / dof if dof > 0 else float("nan")
+        return cls(free, float(variance), scale, w, V, V.T @ (jtr / scale))
 
     def full_rank(self) -> bool:
         """True when no direction comes near the null threshold (no SVD needed)."""
@@ -508,7 +573,7 @@ class _Problem:
         self.free = np.ones(len(x), dtype=bool)
         self.x = x.copy()
         self.state, self.r = self.evaluate(self.x)
-        self.J = self.jacobian()
+        self._J: NDArray[np.float64] | None = None
         self.iteration = 0
         self.history: list[IterationRecord] = []
 
@@ -517,9 +582,27 @@ class _Problem:
             state = self.model.state(x, self.actuators, self.planes)
         return state, self.distances - state.distances
 
-    def jacobian(self) -> NDArray[np.float64]:
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            return self.model.jacobian(self.x, self.state, self.planes)
+    @property
+    def J(self) -> NDArray[np.float64]:
+        """The Jacobian at the current point, shape (n_samples, n_params): the state's, or computed again."""
+        if self._J is None:
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                self._J = self.model.jacobian(self.x, self.state, self.planes)
+        return self._J
+
+    def linearize(self, rows: NDArray[np.bool_], weights: NDArray[np.float64] | None = None) -> Linearization:
+        """`Linearization.of_rows` at the current point.
+
+        Above one chunk of samples the Jacobian is let go once linearized:
+        the trial steps each compute their own, and two Jacobians of millions
+        of samples would double the memory. Below, keeping it saves
+        computing it again at the start of the next pass.
+        """
+        lin = Linearization.of_rows(self.J, self.r, rows, self.free, weights)
+        if len(self.r) > model_module.CHUNK:
+            self._J = None
+            self.state = replace(self.state, jacobian=None)
+        return lin
 
     def valid(self, state: BeamState | None = None, r: NDArray[np.float64] | None = None) -> NDArray[np.bool_]:
         """Samples whose beam meets its plane in front of the sensor, shape (n_samples,)."""
@@ -531,13 +614,20 @@ class _Problem:
     def n_free(self) -> int:
         return int(self.free.sum())
 
-    def step(self, lin: Linearization, damping: float, objective: Callable[[BeamState, NDArray[np.float64]], float],
-             current: float) -> tuple[NDArray[np.float64], BeamState, NDArray[np.float64], float, float] | None:
-        """The first step of `lin`, from `damping` up, that lowers `objective` below `current` (Levenberg-Marquardt).
+    def advance(self, lin: Linearization, damping: float,
+                objective: Callable[[BeamState, NDArray[np.float64]], float],
+                current: float) -> tuple[float, float, float] | None:
+        """Go by the first step of `lin`, from `damping` up, that lowers `objective` below `current`.
+
+        Levenberg-Marquardt: the damping is raised tenfold until a step
+        lowers the objective. The problem moves there; a step not taken is
+        dropped before the next is tried, and the caller is handed no state,
+        so that no Jacobian outlives its use (`linearize`).
 
         Returns
         -------
-        tuple (x (n_params,), state, residuals (n_samples,), objective, damping) or None
+        tuple (objective, damping, mean absolute correction) or None
+            None when no damping gave a lower objective (the problem stays).
         """
         for _ in range(MAX_DAMPING_TRIES):
             x_new = self.x.copy()
@@ -548,16 +638,12 @@ class _Problem:
             state, r = self.evaluate(x_new)
             value = objective(state, r)
             if np.isfinite(value) and value < current:
-                return x_new, state, r, value, damping
+                improvement = float(np.mean(np.abs((x_new - self.x)[self.free]))) if self.free.any() else 0.0
+                self.x, self.state, self.r, self._J = x_new, state, r, None
+                return value, damping, improvement
+            del state
             damping = max(damping * 10.0, 1e-6 * lin.eigenvalues[0])
         return None
-
-    def move(self, x: NDArray[np.float64], state: BeamState, r: NDArray[np.float64]) -> float:
-        """Go to `x`; returns the mean absolute correction."""
-        improvement = float(np.mean(np.abs((x - self.x)[self.free]))) if self.free.any() else 0.0
-        self.x, self.state, self.r = x, state, r
-        self.J = self.jacobian()
-        return improvement
 
     def record(self, stage: int, used: NDArray[np.bool_], improvement: float = 0.0, damping: float = 0.0) -> None:
         self.history.append(IterationRecord(self.iteration, *_stats(_take(self.r, used)), int(used.sum()),
@@ -587,8 +673,7 @@ class _Problem:
             rows = weights > 0
             if rows.sum() < self.n_free:
                 break
-            root = np.sqrt(weights[rows])
-            lin = Linearization.at(self.J[rows] * root[:, None], self.r[rows] * root, self.free)
+            lin = self.linearize(rows, weights)
             weighted = float(weights[rows] @ self.r[rows] ** 2)
             settled = previous is not None and abs(scale - previous) <= ROBUST_SCALE_RTOL * previous
             if settled and lin.predicted_decrease() <= max(ROBUST_RTOL * weighted, int(rows.sum()) * ROUNDING**2):
@@ -597,13 +682,12 @@ class _Problem:
             def robust_loss(state: BeamState, r: NDArray[np.float64], scale: float = scale) -> float:
                 return _tukey(r, self.valid(state, r), scale)[1]
 
-            found = self.step(lin, damping, robust_loss, loss)
-            if found is None:
+            taken = self.advance(lin, damping, robust_loss, loss)
+            if taken is None:
                 break
-            x, state, r, _, step_damping = found
+            _, step_damping, improvement = taken
             damping = step_damping / 10.0 if step_damping > 1e-12 * lin.eigenvalues[0] else 0.0
             self.iteration += 1
-            improvement = self.move(x, state, r)
             self.record(0, rows, improvement, step_damping)
             previous = scale
         valid = self.valid()
@@ -630,7 +714,7 @@ class _Problem:
         reason : str
         """
         options = self.options
-        lin = Linearization.at(_take(self.J, used), _take(self.r, used), self.free)
+        lin = self.linearize(used)
         r_used = _take(self.r, used)
         cost = float(r_used @ r_used)
         floor = int(used.sum()) * ROUNDING**2
@@ -647,17 +731,16 @@ class _Problem:
             if lin.predicted_decrease() <= max(COST_RTOL * cost, floor):
                 self.record(stage, used)
                 return lin, True, True, "converged: no step lowers the cost further"
-            found = self.step(lin, damping, objective, cost)
-            if found is None:
+            taken = self.advance(lin, damping, objective, cost)
+            if taken is None:
                 self.record(stage, used)
                 if lin.predicted_decrease() > max(STALL_RTOL * cost, floor):
                     return lin, False, False, ("diverged: no damped step lowers the cost, though the linear model "
                                                "says one should")
                 return lin, True, True, "converged: no step lowers the cost further"
-            x, state, r, cost, step_damping = found
+            cost, step_damping, improvement = taken
             damping = step_damping / 10.0 if step_damping > 1e-12 * lin.eigenvalues[0] else 0.0
-            improvement = self.move(x, state, r)
-            lin = Linearization.at(_take(self.J, used), _take(self.r, used), self.free)
+            lin = self.linearize(used)
             self.record(stage, used, improvement, step_damping)
             if improvement < options.improvement_limit and lin.predicted_decrease() <= max(STATIONARY_RTOL * cost,
                                                                                             floor):
@@ -719,11 +802,10 @@ def identify(
             f"the initial model has the beam of {len(away)} sample(s) pointing away from its plane "
             f"(first: sample {away[0] + 1}); check the profile's plane and sensor against the samples"
         )
-    J = _take(problem.J, valid)
-    lin = Linearization.at(J, _take(initial_residuals, valid))
+    lin = Linearization.of_rows(problem.J, initial_residuals, valid, problem.free)
     unidentifiable: tuple[Unidentifiable, ...] = ()
     if not lin.full_rank():
-        problem.free, unidentifiable = find_unidentifiable(J, model.layout.parameters)
+        problem.free, unidentifiable = find_unidentifiable(_take(problem.J, valid), model.layout.parameters)
     n_free = problem.n_free
     if n_free > len(distances):
         raise FitError(f"{len(distances)} samples cannot determine {n_free} parameters; take more samples")

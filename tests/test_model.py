@@ -124,27 +124,6 @@ def test_chunked_evaluation_equals_one_chunk(mc70_3planes, rng, monkeypatch):
     assert model.jacobian(x, whole, samples.planes) is whole.jacobian
 
 
-def test_jacobian_factor_gives_the_linearization_of_the_jacobian(mc70_3planes, rng, monkeypatch):
-    from planecal_core import model as model_module
-    from planecal_core.solver import Linearization
-
-    model, x, a, samples = _big_case(mc70_3planes, rng, 60)
-    state = model.state(x, a, samples.planes)
-    r = samples.distances - state.distances
-    used = np.ones(len(r), dtype=bool)
-    used[[3, 17, 40]] = False
-    monkeypatch.setattr(model_module, "CHUNK", 16)
-    R, qtr, rss = model.jacobian_factor(x, a, samples.planes, r, used)
-    assert R.shape == (model.layout.size,) * 2 and np.allclose(R, np.triu(R))
-    assert rss == pytest.approx(float(r[used] @ r[used]), rel=1e-12)
-    full = Linearization.at(state.jacobian[used], r[used])
-    dof = used.sum() - model.layout.size
-    reduced = Linearization.at(R, qtr, variance=rss / dof)
-    np.testing.assert_allclose(reduced.step(), full.step(), rtol=1e-8)
-    np.testing.assert_allclose(reduced.std, full.std, rtol=1e-8)
-    np.testing.assert_allclose(reduced.singular_values, full.singular_values, rtol=1e-8)
-
-
 def test_link_frames_are_the_link_transforms_column_by_column(ur5):
     from planecal_core.kinematics import link2base_transforms, link_frames
 

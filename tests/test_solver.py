@@ -214,3 +214,47 @@ def test_linearization_near_the_null_threshold_keeps_its_digits():
     np.testing.assert_allclose(lin.singular_values, S, rtol=1e-6)
     expected = np.sqrt(np.sum((Vt.T / S) ** 2, axis=1)) / norms * 2.0
     np.testing.assert_allclose(lin.std, expected, rtol=1e-6)
+
+
+@pytest.mark.parametrize("near_null", [False, True])
+def test_linearization_of_rows_in_chunks_equals_that_of_the_rows_copied(near_null, monkeypatch):
+    # The solver linearizes the rows in use, weighted, without copying the Jacobian: chunk by chunk.
+    from planecal_core import model as model_module
+
+    rng = np.random.default_rng(23)
+    J = rng.normal(size=(101, 6))
+    if near_null:
+        # The normal matrix would lose this direction's digits: the chunked R factor is used.
+        J[:, 5] = J[:, 4] + 1e-7 * rng.normal(size=101)
+    r = rng.normal(size=101)
+    rows = rng.uniform(size=101) > 0.2
+    weights = rng.uniform(0.1, 1.0, size=101)
+    free = np.array([True, True, False, True, True, True])
+    root = np.sqrt(weights[rows])
+    copied = Linearization.at(J[rows] * root[:, None], r[rows] * root, free)
+    monkeypatch.setattr(model_module, "CHUNK", 16)
+    chunked = Linearization.of_rows(J, r, rows, free, weights)
+    assert chunked.full_rank() is (not near_null) is copied.full_rank()
+    np.testing.assert_allclose(chunked.singular_values, copied.singular_values, rtol=1e-9)
+    # Along a direction 1e-7 from null, rounding in J^T r is amplified 1e7-fold in either way.
+    np.testing.assert_allclose(chunked.step(), copied.step(), rtol=1e-5 if near_null else 1e-9)
+    np.testing.assert_allclose(chunked.std, copied.std, rtol=1e-7)
+    assert chunked.variance == pytest.approx(copied.variance, rel=1e-12)
+
+
+def test_a_fit_in_many_chunks_equals_the_fit_in_one(mc70_3planes, monkeypatch):
+    # Above one chunk the solver lets each Jacobian go once linearized (memory), and computes it
+    # again when a pass needs it: the same fit, outliers and all.
+    from planecal_core import model as model_module
+
+    truth, samples = _data(mc70_3planes, 29, 120)
+    distances = samples.distances.copy()
+    distances[[5, 60]] += [0.003, -0.002]
+    samples = replace(samples, distances=distances)
+    whole = calibrate(mc70_3planes, samples)
+    monkeypatch.setattr(model_module, "CHUNK", 16)
+    chunked = calibrate(mc70_3planes, samples)
+    assert chunked.converged and chunked.iterations == whole.iterations
+    assert chunked.outlier_rows == whole.outlier_rows and len(whole.outlier_rows) >= 2
+    np.testing.assert_allclose(chunked.encoder_zero, whole.encoder_zero, rtol=0, atol=1e-4)  # summation order
+    np.testing.assert_allclose(chunked.encoder_zero_std, whole.encoder_zero_std, rtol=1e-8)
