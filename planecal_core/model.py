@@ -438,12 +438,11 @@ class SystemModel:
             d = g.distances
             points = g.origins + d * g.beams
             Jt = np.empty((lay.size, m))
-            # w . ((p - a) x n~) = (p - a) . (n~ x w), per joint on (3, m) blocks.
+            # w . ((p - a) x n~) = (p - a) . (n~ x w), all six joints at once on (6, m) blocks.
             nx, ny, nz = g.n_tildes
-            dd_dq = np.empty((6, m))
-            for i in range(6):
-                (wx, wy, wz), (lx, ly, lz) = g.frames[i, 2], points - g.frames[i, 3]
-                dd_dq[i] = lx * (ny * wz - nz * wy) + ly * (nz * wx - nx * wz) + lz * (nx * wy - ny * wx)
+            wx, wy, wz = g.frames[:6, 2].transpose(1, 0, 2)
+            lx, ly, lz = (points - g.frames[:6, 3]).transpose(1, 0, 2)
+            dd_dq = lx * (ny * wz - nz * wy) + ly * (nz * wx - nx * wz) + lz * (nx * wy - ny * wx)
             dd_dq *= -inv_s
             joint_index = [j - 1 for j in lay.joints]
             Jt[: lay.n_joints] = self.coupling[:, joint_index].T @ dd_dq
