@@ -12,6 +12,7 @@ from planecal_core.analysis.planning import compare_designs, plan_poses, simulat
 from planecal_core.cli import main
 from planecal_core.errors import InputError
 from planecal_core.samples import load_poses
+from planecal_core.sampling import PlanKind, RobotPosition, calibration_counts, plan_path
 from planecal_core.truth import save_truth
 from tests.support.paths import MC70
 from tests.support.synthetic import make_samples, make_truth, write_samples
@@ -106,8 +107,19 @@ def test_cli_plan_writes_poses_that_load_back(tmp_path, mc70, one_plane_pool, ca
     assert status == 0
     data = json.loads(capsys.readouterr().out)
     poses = load_poses(out, mc70)
-    np.testing.assert_array_equal(poses.counts, candidates.counts[data["candidates"]])
+    # Written in the visiting order: the robot moves least from the calibration position.
+    picked = np.array(data["candidates"])
+    assert sorted(data["order"]) == list(range(30))
+    np.testing.assert_array_equal(poses.counts, candidates.counts[picked[data["order"]]])
     assert poses.planes.tolist() == [0] * 30 and data["comparison"]["n"] == 30
+    times = data["robot_time_s"]
+    assert times["ordered"] < 0.75 * times["picked"]
+    # The time quoted is the one the sampling run plans for the file written, the poses whose straight
+    # path hits the plate (this synthetic pool has some, in any order) left out as it leaves them out.
+    start = RobotPosition(calibration_counts(mc70), np.zeros(6, dtype=np.int64))
+    run = plan_path(mc70, start, PlanKind.POSES, poses=(poses.counts, poses.planes))
+    assert run.duration_s == pytest.approx(times["ordered"])
+    assert len(run.skipped) == data["skipped_in_order"] < 10 and len(run) + len(run.skipped) == 30
     (tmp_path / "bad.txt").write_text("q1 q2 q3 q4 q5 q6 plane\n1 2 3 4 5 6 2\n")
     assert main(["plan", str(tmp_path / "bad.txt"), "--profile", str(MC70), "--count", "3"]) == 2
     err = capsys.readouterr().err.strip()

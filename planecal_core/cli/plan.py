@@ -8,11 +8,10 @@ import sys
 
 import numpy as np
 
-from ..analysis.planning import CRITERIA, compare_designs, plan_poses
-from ..errors import InputError
+from ..analysis.planning import CRITERIA, compare_designs
 from ..samples import load_poses, save_poses
 from ..truth import CellTruth, check_truth, load_truth
-from ..workflows import open_profile, options
+from ..workflows import PlanRequest, open_profile, options, plan_candidates
 from ._args import add_overwrite, arg, joint_list, positive_int, refuse_existing, seed
 
 
@@ -49,14 +48,13 @@ def run(args: argparse.Namespace) -> int:
     if args.compare:
         truth = load_truth(args.compare)
         check_truth(truth, profile, args.compare)
-    try:
-        plan = plan_poses(profile, counts, planes, args.count, args.joints, args.criterion, noise=args.noise_mm * 1e-3)
-    except InputError as exc:
-        # The criterion is one of the choices: what the plan refuses is the number of poses.
-        raise InputError(f"--count {args.count}: {exc}") from None
+    planned = plan_candidates(profile, counts, planes, PlanRequest(args.count, args.criterion, args.noise_mm * 1e-3,
+                                                                   args.joints))
+    plan = planned.chosen
     if args.out:
-        save_poses(args.out, plan.counts, plan.planes,
-                   comments=[f"{args.count} poses planned ({args.criterion}) from {args.candidates}"],
+        save_poses(args.out, planned.counts, planned.planes,
+                   comments=[f"{args.count} poses planned ({args.criterion}) from {args.candidates}, in the order "
+                             "that moves the robot least from the calibration position"],
                    overwrite=args.overwrite)
     comparison = None
     if truth is not None:
@@ -64,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
                                      np.random.default_rng(args.seed), args.noise_mm * 1e-3, args.joints,
                                      args.criterion)
     if args.json:
-        data = plan.to_dict()
+        data = planned.to_dict()
         data["comparison"] = None if comparison is None else comparison.to_dict()
         json.dump(data, sys.stdout, indent=2)
         sys.stdout.write("\n")
@@ -73,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{args.count} of {len(counts)} candidates chosen ({args.criterion}); per plane "
           f"{', '.join(map(str, per_plane))}")
     print("\n".join(plan.identifiability.summary_lines()))
+    print("\n".join(planned.lines()))
     if comparison is not None:
         print()
         print("\n".join(comparison.lines()))

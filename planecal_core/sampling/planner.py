@@ -203,6 +203,11 @@ def calibration_joints(profile: Profile, rng: np.random.Generator | None = None)
     return q
 
 
+def calibration_counts(profile: Profile) -> NDArray[np.int64]:
+    """The calibration position (`calibration_joints`) in whole encoder counts, shape (6,): where a run starts."""
+    return _counts(profile, calibration_joints(profile))
+
+
 def _counts(profile: Profile, q: NDArray[np.float64]) -> NDArray[np.int64]:
     return np.rint(counts_from_joints(q, profile.zero, profile.gain, profile.coupling)).astype(np.int64)
 
@@ -488,5 +493,5 @@ def _visit_poses(plan: Plan, profile: Profile, poses: GivenPoses, planes: list[i
 
 
 __all__ = ["KINDS", "GivenPoses", "Plan", "PlanKind", "PlanOptions", "PlanTarget", "RobotPosition", "SkippedPose",
-           "calibration_joints", "distance_bias_mm", "parse_planes", "plan_path", "predicted_distance_mm",
-           "predicted_distances_mm", "via_point_count"]
+           "calibration_counts", "calibration_joints", "distance_bias_mm", "parse_planes", "plan_path",
+           "predicted_distance_mm", "predicted_distances_mm", "via_point_count"]

@@ -20,11 +20,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from ..encoder import counts_from_joints
 from ..files import atomic_write
 from ..samples import format_row, header_line
 from ..sampling.laser_read import stable_read
-from ..sampling.planner import Plan, RobotPosition, calibration_joints, distance_bias_mm, plan_path
+from ..sampling.planner import Plan, RobotPosition, calibration_counts, distance_bias_mm, plan_path
 from ..truth import CellTruth, save_truth
 from .cell import SimCell
 from .truth import make_truth
@@ -92,7 +91,7 @@ def simulate_samples(profile: Profile, count: int, out: str | Path, truth_path: 
         A file that exists (without `overwrite`) or cannot be written.
     """
     truth = make_truth(profile, seed)
-    start = np.rint(counts_from_joints(calibration_joints(profile), profile.zero, profile.gain, profile.coupling))
+    start = calibration_counts(profile)
     cell = SimCell(profile, truth=truth, seed=seed, start_counts=start)
     s = profile.sampling
     at_start = stable_read(cell.laser_reading, 0.0, s.buffer_size, s.stable_spread_mm, s.max_out_of_range)

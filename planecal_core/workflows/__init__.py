@@ -48,6 +48,7 @@ from .calibrate import (
     save_calibrated_profile,
 )
 from .compensate import CompensateRequest, Compensation, compensate_file, write_corrected
+from .planning import PlannedPoses, PlanRequest, plan_candidates
 from .report import (
     DEFAULT_GAUGE_LENGTH_MM,
     Report,
@@ -94,6 +95,7 @@ def open_profile(name_or_path: str | Path) -> Profile:
 
 
 __all__ = [
+    "PlanRequest", "PlannedPoses", "plan_candidates",
     "CompensateRequest", "Compensation", "Nuisance", "ValidateRequest", "Validation", "compensate_file",
     "refit_groups", "validate_file", "write_corrected",
     "DEFAULT_BOOTSTRAP",
