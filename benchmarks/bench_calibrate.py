@@ -17,7 +17,7 @@ from scipy.optimize import least_squares
 
 from planecal_core import calibrate, load_profile
 from planecal_core.calibration import solver_options
-from planecal_core.model import SystemModel, actuators_from_counts
+from planecal_core.model import SystemModel, actuators_from_samples
 from tests.support.paths import MC70_3PLANES
 from tests.support.synthetic import make_samples, make_truth
 
@@ -42,7 +42,7 @@ def main():
     ours_cost = 0.5 * float(np.sum(result.residuals**2))
 
     model = SystemModel.from_profile(profile)
-    a = actuators_from_counts(samples.counts, profile.zero, profile.gain)
+    a = actuators_from_samples(samples, profile)
     x0 = model.initial_parameters(profile)
     fun = lambda x: model.distances(x, a, samples.planes) - samples.distances  # noqa: E731
     base_s, base = best_of(lambda: least_squares(fun, x0, method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12), 15)

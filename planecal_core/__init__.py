@@ -3,7 +3,7 @@
 The public API::
 
     profile = load_profile("profiles/nachi_mc70.toml")
-    samples = load_samples("samples.txt", profile)
+    samples = load_samples("samples.txt", profile)   # .joints in .joint_unit: counts, or angles (rad)
     result = calibrate(profile, samples)   # options=replace(solver_options(profile), ...)
     result.to_dict()
     poses = load_poses("poses.txt", profile)   # .counts, .planes: poses to sample
@@ -15,10 +15,18 @@ from .calibration import CalibrationResult, calibrate, solver_options
 from .encoder import counts_from_joints, joints_from_counts
 from .errors import DeviceError, FitError, InputError, ModelError, PlanecalError, PlanningError
 from .kinematics import flange2base, flange2base_transforms, geometric_jacobians
-from .model import Parameter, ParameterKind, ParameterLayout, SystemModel, actuators_from_counts
+from .model import (
+    Parameter,
+    ParameterKind,
+    ParameterLayout,
+    SystemModel,
+    actuators_from_counts,
+    actuators_from_samples,
+    joints_from_samples,
+)
 from .plane import Plate, distances_to_plane, n_tilde_from_point_normal, point_normal_from_n_tilde
 from .profile import Profile, load_profile, save_profile
-from .samples import PoseSet, SampleSet, SampleWriter, load_poses, load_samples, save_poses
+from .samples import JointUnit, PoseSet, SampleSet, SampleWriter, load_poses, load_samples, save_poses
 from .sensor import beam_from_phi
 from .solver import SolverOptions
 from .truth import CellTruth, load_truth, save_truth
@@ -29,6 +37,7 @@ __all__ = [
     "DeviceError",
     "FitError",
     "InputError",
+    "JointUnit",
     "ModelError",
     "Parameter",
     "ParameterKind",
@@ -43,6 +52,7 @@ __all__ = [
     "SolverOptions",
     "SystemModel",
     "actuators_from_counts",
+    "actuators_from_samples",
     "beam_from_phi",
     "calibrate",
     "counts_from_joints",
@@ -51,6 +61,7 @@ __all__ = [
     "flange2base_transforms",
     "geometric_jacobians",
     "joints_from_counts",
+    "joints_from_samples",
     "load_poses",
     "load_profile",
     "load_samples",

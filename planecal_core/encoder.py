@@ -55,6 +55,22 @@ def counts_from_joints(qs: ArrayLike, zero: NDArray[np.float64], gain: NDArray[n
     ndarray, same shape as `qs`
         Counts, unrounded.
     """
-    actuators = np.linalg.solve(coupling, np.atleast_2d(qs).T).T
-    counts = actuators * gain + zero
+    counts = actuators_from_joints(qs, coupling) * gain + zero
     return counts.reshape(np.shape(qs))
+
+
+def actuators_from_joints(qs: ArrayLike, coupling: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Actuator angles ``C^-1 q`` of joint angles (seed 6.4.1): what a controller's joint angles are to the model.
+
+    Parameters
+    ----------
+    qs : ndarray, shape (n_samples, 6) or (6,)
+        Joint angles, rad.
+    coupling : ndarray, shape (6, 6)
+
+    Returns
+    -------
+    ndarray, shape (n_samples, 6)
+        rad.
+    """
+    return np.linalg.solve(coupling, np.atleast_2d(np.asarray(qs, dtype=float)).T).T

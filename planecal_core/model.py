@@ -27,11 +27,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .encoder import actuators_from_joints, joints_from_counts
 from .kinematics import flange2base_transforms, link_frames
 from .sensor import beam_derivative_from_phi, beam_from_phi
 
 if TYPE_CHECKING:
     from .profile import Profile
+    from .samples import SampleSet
 
 
 class ParameterKind(Enum):
@@ -195,6 +197,39 @@ def actuators_from_counts(
         rad.
     """
     return (np.asarray(counts, dtype=float) - zero) / gain
+
+
+def actuators_from_samples(samples: SampleSet, profile: Profile) -> NDArray[np.float64]:
+    """Nominal actuator angles of samples, whatever their joint unit: the model's input.
+
+    Counts go through the profile's encoder model (`actuators_from_counts`,
+    seed eq. 6.2); joint angles, as a controller reports them after its
+    coupling, through the inverse coupling (`actuators_from_joints`).
+
+    Parameters
+    ----------
+    samples : SampleSet
+    profile : Profile
+
+    Returns
+    -------
+    ndarray, shape (n_samples, 6)
+        rad.
+    """
+    if samples.joint_unit.is_angle:
+        return actuators_from_joints(samples.joints, profile.coupling).reshape(-1, 6)
+    return actuators_from_counts(samples.joints, profile.zero, profile.gain)
+
+
+def joints_from_samples(samples: SampleSet, profile: Profile) -> NDArray[np.float64]:
+    """Nominal joint angles of samples, whatever their joint unit, shape (n_samples, 6), rad.
+
+    Counts go through the profile's encoder model (`joints_from_counts`);
+    joint angles are taken as they are.
+    """
+    if samples.joint_unit.is_angle:
+        return np.asarray(samples.joints, dtype=float)
+    return joints_from_counts(samples.joints, profile.zero, profile.gain, profile.coupling)
 
 
 def beams_from_joints(

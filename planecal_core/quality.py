@@ -126,9 +126,9 @@ class Quality:
 
 
 def distinct_rows(result: CalibrationResult) -> int:
-    """The number of distinct (counts, distance, plane) rows among the samples in use."""
+    """The number of distinct (joints, distance, plane) rows among the samples in use."""
     samples = result.samples
-    table = np.column_stack([samples.counts, samples.distances, samples.planes])[result.used]
+    table = np.column_stack([samples.joints, samples.distances, samples.planes])[result.used]
     return int(len(np.unique(table, axis=0))) if len(table) else 0
 
 

@@ -1,4 +1,4 @@
-"""Sample files: encoder counts and laser distances (seed 7.1.4).
+"""Sample files: joint readings and laser distances (seed 7.1.4).
 
 Two formats:
 
@@ -7,25 +7,35 @@ Two formats:
   ``.`` or ``,`` as decimal mark (the lab's LabVIEW wrote ``92,52``);
 * CSV (``.csv``): the same header comma-separated, ``.`` decimals.
 
+The joint columns say what the joints are (`JointUnit`): ``q1`` .. ``q6``
+encoder counts (the encoder model of the profile turns them into angles),
+``q1_deg`` .. ``q6_deg`` or ``q1_rad`` .. ``q6_rad`` joint angles as a
+controller reports them (the encoder model not applied). Column names are
+matched without regard to case; one header holds one kind of joint column.
+
 ``plane`` is a 1-based index into the profile's planes (default 1). Lines
 starting with ``#`` are comments. ``Dm = 0`` is a bad read (out of range).
-Distances are converted to metres on loading.
+Distances are converted to metres, degrees to radians, on loading.
 
 Fields are strict: a count is a plain ASCII integer (``-`` the only sign, no
 ``_``, no other script's digits) within the encoder's 32-bit signed range, a
 distance a finite ASCII decimal (an exponent allowed, ``nan``, ``inf`` and
-what overflows to them refused), a plane a positive ASCII integer. The first
+what overflows to them refused), a joint angle the same with a sign allowed,
+a plane a positive ASCII integer. The first
 field that is not is an `InputError` naming the file, the line and the
 column. A UTF-8 byte-order mark at the start of a file is skipped.
 
 Files are read in blocks of `BLOCK_BYTES`: each block of plain data lines
 (the form the sampling run writes) is checked and converted by numpy as a
-whole, any other block line by line, with the same result. Memory is that of
-the arrays, whatever the size of the file.
+whole, any other block line by line, with the same result (a file of joint
+angles is read line by line). Memory is that of the arrays, whatever the
+size of the file.
 
 Pose files (`load_poses`, `save_poses`) list poses to sample, without
 readings: the header ``q1 q2 q3 q4 q5 q6 plane``, the same separators and
-comments (``planecal plan --out``, ``planecal sample --poses``).
+comments (``planecal plan --out``, ``planecal sample --poses``). Poses are
+encoder counts (the robot is moved in counts): a pose file, or a sample file
+read for its poses, with joint angles is refused.
 """
 
 from __future__ import annotations
@@ -40,7 +50,7 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
-from typing import TYPE_CHECKING, Self, SupportsInt
+from typing import TYPE_CHECKING, Self, SupportsInt, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,6 +66,47 @@ if TYPE_CHECKING:
 
 COLUMNS = ("q1", "q2", "q3", "q4", "q5", "q6", "Dm")
 POSE_COLUMNS = ("q1", "q2", "q3", "q4", "q5", "q6", "plane")
+
+
+class JointUnit(Enum):
+    """What a sample file's joint columns hold, named by their suffix (``q1``, ``q1_deg``, ``q1_rad``).
+
+    Each member carries its `key` (JSON, messages), the column `suffix`,
+    the `to_si` factor from the file's unit to radians (None for counts,
+    which go through the encoder model) and a `noun` for messages.
+    """
+
+    COUNTS = ("counts", "", None, "encoder counts")
+    DEGREES = ("deg", "_deg", np.pi / 180.0, "joint angles in degrees")
+    RADIANS = ("rad", "_rad", 1.0, "joint angles in radians")
+
+    def __init__(self, key: str, suffix: str, to_si: float | None, noun: str) -> None:
+        self.key = key
+        self.suffix = suffix
+        self.to_si = to_si
+        self.noun = noun
+
+    @property
+    def is_angle(self) -> bool:
+        """Joint angles (the encoder model not applied), not counts."""
+        return self.to_si is not None
+
+    def column(self, joint: int) -> str:
+        """The column name of 1-based `joint`: ``q2``, ``q2_deg``."""
+        return f"q{joint}{self.suffix}"
+
+    @classmethod
+    def of_key(cls, key: str) -> JointUnit:
+        """The member of a `key` (``counts``, ``deg``, ``rad``)."""
+        for unit in cls:
+            if unit.key == key:
+                return unit
+        raise ValueError(f"unknown joint unit {key!r}")
+
+
+#: A joint column's name, lowered: ``q1`` .. ``q6`` with an optional unit suffix.
+_JOINT_COLUMN = re.compile(r"q([1-6])(_deg|_rad)?")
+_UNIT_OF_SUFFIX = {unit.suffix: unit for unit in JointUnit}
 #: Readings beyond a joint limit by more than this are typos, not poses (rad).
 LIMIT_MARGIN = np.radians(5.0)
 #: Bytes read and converted at a time (whole lines; a longer line is read whole).
@@ -70,9 +121,14 @@ SHOWN_CHARS = 40
 class SampleSet:
     """Samples loaded from one file.
 
+    The joint readings are the file's: use `actuators_from_samples` or
+    `joints_from_samples` for what they are to the model, whatever their unit.
+
     Attributes
     ----------
-    counts : ndarray, shape (n_samples, 6), int64
+    joints : ndarray, shape (n_samples, 6)
+        Encoder counts (int64) when `joint_unit` is ``COUNTS``, else joint
+        angles in rad (float64; degrees are converted on loading).
     distances : ndarray, shape (n_samples,)
         Measured distances, m.
     planes : ndarray, shape (n_samples,), int
@@ -89,9 +145,11 @@ class SampleSet:
         1-based line of each sample in the file, for messages that name it
         (`where`). Samples made in memory without it get ``rows + 1``: the
         lines of a file with a one-line header and no comments.
+    joint_unit : JointUnit
+        What the file's joint columns hold (default counts).
     """
 
-    counts: NDArray[np.int64]
+    joints: NDArray[np.int64] | NDArray[np.float64]
     distances: NDArray[np.float64]
     planes: NDArray[np.intp]
     rows: NDArray[np.intp]
@@ -99,6 +157,7 @@ class SampleSet:
     warnings: list[str] = field(default_factory=list)
     path: Path | None = None
     lines: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    joint_unit: JointUnit = JointUnit.COUNTS
 
     def __post_init__(self) -> None:
         if len(self.lines) != len(self.rows):
@@ -108,6 +167,21 @@ class SampleSet:
 
     def __len__(self) -> int:
         return len(self.distances)
+
+    @property
+    def counts(self) -> NDArray[np.int64]:
+        """The encoder counts, shape (n_samples, 6), int64.
+
+        Raises
+        ------
+        InputError
+            For a file of joint angles, naming it: what needs counts (poses
+            to move to) cannot take it.
+        """
+        if self.joint_unit.is_angle:
+            raise InputError(f"{self.path}: holds {self.joint_unit.noun} (q1{self.joint_unit.suffix} ..), "
+                             "not encoder counts (q1 ..)")
+        return cast("NDArray[np.int64]", self.joints)
 
     @property
     def bad_reads(self) -> int:
@@ -121,8 +195,8 @@ class SampleSet:
     def subset(self, index: NDArray[np.intp] | NDArray[np.bool_]) -> SampleSet:
         """The samples at `index` (an integer array or boolean mask)."""
         return SampleSet(
-            self.counts[index], self.distances[index], self.planes[index], self.rows[index],
-            list(self.bad_read_rows), list(self.warnings), self.path, self.lines[index],
+            self.joints[index], self.distances[index], self.planes[index], self.rows[index],
+            list(self.bad_read_rows), list(self.warnings), self.path, self.lines[index], self.joint_unit,
         )
 
 
@@ -136,6 +210,7 @@ class _Field(Enum):
     """What a column of a sample or pose file holds."""
 
     COUNT = "count"
+    ANGLE = "angle"
     DISTANCE = "distance"
     PLANE = "plane"
 
@@ -170,6 +245,17 @@ def _parse_count(text: str, where: str, col: int) -> int:
     return value
 
 
+def _parse_angle(text: str, where: str, col: int, unit: JointUnit, is_csv: bool) -> float:
+    """Joint angle of a field, in the file's unit (degrees or radians)."""
+    name = f"column {col + 1} ({unit.column(col + 1)})"
+    if not (_DISTANCE_CSV if is_csv else _DISTANCE_TEXT).fullmatch(text):
+        raise InputError(f"{where}: {name}: expected a joint angle in {unit.key}, got {_shown(text)}")
+    angle = float(text if is_csv else text.replace(",", "."))
+    if not np.isfinite(angle):
+        raise InputError(f"{where}: {name}: expected a finite joint angle in {unit.key}, got {_shown(text)}")
+    return angle
+
+
 def _parse_plane(text: str, where: str, col: int, n_planes: int | None) -> int:
     """1-based plane number of a field, checked against `n_planes` (None: `PLANE_MAX`)."""
     limit = PLANE_MAX if n_planes is None else n_planes
@@ -194,18 +280,20 @@ def _parse_distance(text: str, where: str, col: int, is_csv: bool) -> float:
 
 @dataclass
 class _Rows:
-    """Data rows of one block: counts, distances (mm, NaN in a pose file), 1-based planes, rows, lines."""
+    """Data rows of one block: joints (counts, or angles in the file's unit), distances (mm, NaN in a pose file),
+    1-based planes, rows, lines."""
 
-    counts: NDArray[np.int64]
+    counts: NDArray[np.int64] | NDArray[np.float64]
     distances: NDArray[np.float64]
     planes: NDArray[np.intp]
     rows: NDArray[np.intp]
     lines: NDArray[np.intp]
 
     @classmethod
-    def concatenate(cls, parts: list[_Rows]) -> _Rows:
+    def concatenate(cls, parts: list[_Rows], unit: JointUnit) -> _Rows:
         if not parts:
-            return cls(np.zeros((0, 6), dtype=np.int64), np.zeros(0), *(np.zeros(0, dtype=np.intp),) * 3)
+            return cls(np.zeros((0, 6), dtype=float if unit.is_angle else np.int64), np.zeros(0),
+                       *(np.zeros(0, dtype=np.intp),) * 3)
         return cls(*(np.concatenate([getattr(p, name) for p in parts]) for name in
                      ("counts", "distances", "planes", "rows", "lines")))
 
@@ -254,6 +342,7 @@ class _TableReader:
         self.accept_poses = poses
         #: The columns, once the header is read.
         self.fields: tuple[_Field, ...] | None = None
+        self.joint_unit = JointUnit.COUNTS
         self.is_pose_file = False
         self.has_plane = False
         self.bad_read_rows: list[int] = []
@@ -273,7 +362,7 @@ class _TableReader:
         if self.fields is None:
             expected = "'q1 q2 q3 q4 q5 q6 plane'" if self.accept_poses else "'q1 q2 q3 q4 q5 q6 Dm [plane]'"
             raise InputError(f"{self.path}: no header line {expected} found")
-        return _Rows.concatenate(self._parts)
+        return _Rows.concatenate(self._parts, self.joint_unit)
 
     # -- blocks --------------------------------------------------------------------------------------------
 
@@ -298,7 +387,7 @@ class _TableReader:
         except UnicodeDecodeError as exc:
             line = first_line + block.count(b"\n", 0, exc.start)
             raise InputError(f"{self.path}:{line}: not a text {self.what} (invalid UTF-8)") from None
-        counts: list[list[int]] = []
+        counts: list[list[int] | list[float]] = []
         distances: list[float] = []
         planes: list[int] = []
         rows: list[int] = []
@@ -324,7 +413,8 @@ class _TableReader:
             rows.append(self._data_row)
             lines.append(lineno)
         if rows:
-            self._parts.append(_Rows(np.array(counts, dtype=np.int64).reshape(-1, 6), np.array(distances, dtype=float),
+            dtype = float if self.joint_unit.is_angle else np.int64
+            self._parts.append(_Rows(np.array(counts, dtype=dtype).reshape(-1, 6), np.array(distances, dtype=float),
                                      np.array(planes, dtype=np.intp), np.array(rows, dtype=np.intp),
                                      np.array(lines, dtype=np.intp)))
 
@@ -338,28 +428,69 @@ class _TableReader:
 
     def _header(self, fields: list[str], where: str) -> None:
         lowered = [f.lower() for f in fields]
-        sample_columns = [c.lower() for c in COLUMNS]
-        if lowered[:7] == sample_columns and (len(fields) == 7 or (len(fields) == 8 and lowered[7] == "plane")):
+        unit = self._joint_unit_of(fields, lowered, where)
+        joint_columns = [unit.column(j) for j in range(1, 7)]
+        joint_fields = (_Field.ANGLE if unit.is_angle else _Field.COUNT,) * 6
+        if lowered[:7] == joint_columns + ["dm"] and (len(fields) == 7 or (len(fields) == 8 and lowered[7] == "plane")):
             self.has_plane = len(fields) == 8
-            self.fields = _COUNT_FIELDS + (_Field.DISTANCE,) + ((_Field.PLANE,) if self.has_plane else ())
+            self.joint_unit = unit
+            self.fields = joint_fields + (_Field.DISTANCE,) + ((_Field.PLANE,) if self.has_plane else ())
             return
-        if self.accept_poses and lowered == list(POSE_COLUMNS):
+        if self.accept_poses and lowered == joint_columns + ["plane"]:
+            if unit.is_angle:
+                raise InputError(f"{where}: a pose file lists encoder counts 'q1 q2 q3 q4 q5 q6 plane', not "
+                                 f"{unit.noun} ({fields[0]} ..)")
             self.is_pose_file = self.has_plane = True
             self.fields = _COUNT_FIELDS + (_Field.PLANE,)
             return
         got = _shown(" ".join(fields))
+        q = " ".join(joint_columns)
         if self.accept_poses:
             raise InputError(f"{where}: expected the header 'q1 q2 q3 q4 q5 q6 plane' (a pose file) or "
-                             f"'q1 q2 q3 q4 q5 q6 Dm [plane]' (a sample file), got {got}")
-        raise InputError(f"{where}: expected the header 'q1 q2 q3 q4 q5 q6 Dm [plane]', got {got}")
+                             f"'{q} Dm [plane]' (a sample file), got {got}")
+        raise InputError(f"{where}: expected the header '{q} Dm [plane]' (q1 .. encoder counts, q1_deg .. or "
+                         f"q1_rad .. joint angles), got {got}")
 
-    def _row(self, fields: list[str], where: str) -> tuple[list[int], float, int]:
-        """Counts, distance (mm; NaN in a pose file) and 1-based plane of one data row."""
+    def _joint_unit_of(self, fields: list[str], lowered: list[str], where: str) -> JointUnit:
+        """The unit of a header's joint columns (counts when it has none).
+
+        Raises
+        ------
+        InputError
+            A header (a line with a known column name) with a column of no
+            known name, or joint columns of two units: naming the column.
+        """
+        known = [name == "dm" or name == "plane" or _JOINT_COLUMN.fullmatch(name) is not None for name in lowered]
+        if any(known) and not all(known):
+            col = known.index(False)
+            raise InputError(f"{where}: column {col + 1}: unknown column {_shown(fields[col])} (known: q1 .. q6 "
+                             "encoder counts, q1_deg .. q6_deg or q1_rad .. q6_rad joint angles, Dm, plane)")
+        unit: JointUnit | None = None
+        first = 0
+        for col, name in enumerate(lowered):
+            match = _JOINT_COLUMN.fullmatch(name)
+            if match is None:
+                continue
+            this = _UNIT_OF_SUFFIX[match.group(2) or ""]
+            if unit is None:
+                unit, first = this, col
+            elif this is not unit:
+                raise InputError(f"{where}: column {col + 1} ({fields[col]}): {this.noun} in a header whose column "
+                                 f"{first + 1} ({fields[first]}) holds {unit.noun}; one file holds one kind")
+        return JointUnit.COUNTS if unit is None else unit
+
+    def _row(self, fields: list[str], where: str) -> tuple[list[int] | list[float], float, int]:
+        """Joints (counts, or angles in the file's unit), distance (mm; NaN in a pose file) and 1-based plane of
+        one data row."""
         assert self.fields is not None
         if len(fields) != len(self.fields):
             detail = " (q1 .. q6 plane)" if self.is_pose_file else ""
             raise InputError(f"{where}: expected {len(self.fields)} fields{detail}, got {len(fields)}")
-        counts = [_parse_count(fields[col], where, col) for col in range(6)]
+        counts: list[int] | list[float]
+        if self.joint_unit.is_angle:
+            counts = [_parse_angle(fields[col], where, col, self.joint_unit, self.is_csv) for col in range(6)]
+        else:
+            counts = [_parse_count(fields[col], where, col) for col in range(6)]
         if self.is_pose_file:
             return counts, float("nan"), _parse_plane(fields[6], where, 6, self.n_planes)
         dm = _parse_distance(fields[6], where, 6, self.is_csv)
@@ -377,6 +508,8 @@ class _TableReader:
         value `float` gives.
         """
         assert self.fields is not None
+        if self.joint_unit.is_angle:
+            return False  # the fast path reads integer joints only
         if not block.endswith(b"\n"):
             block += b"\n"
         if block.translate(None, self._allowed):
@@ -589,8 +722,10 @@ def _read_table(path: Path, what: str, n_planes: int | None, poses: bool) -> tup
 
 
 def _sample_set(reader: _TableReader, rows: _Rows, path: Path, profile: Profile | None) -> SampleSet:
-    samples = SampleSet(rows.counts, rows.distances * 1e-3, rows.planes - 1, rows.rows, reader.bad_read_rows, [],
-                        path, rows.lines)
+    unit = reader.joint_unit
+    joints = rows.counts if unit.to_si is None else np.asarray(rows.counts, dtype=float) * unit.to_si
+    samples = SampleSet(joints, rows.distances * 1e-3, rows.planes - 1, rows.rows, reader.bad_read_rows, [],
+                        path, rows.lines, unit)
     if profile is not None and len(samples):
         samples = _exclude_beyond_limits(samples, profile)
     return samples
@@ -629,8 +764,10 @@ def samples_from_text(text: str, path: str | Path, profile: Profile | None = Non
     return _sample_set(reader, rows, path, profile)
 
 
-def _beyond_limits(counts: NDArray[np.int64], profile: Profile) -> list[tuple[int, str]]:
-    """Rows of `counts` (shape (n, 6)) far outside the joint limits, each with a message of its first such joint.
+def _beyond_limits(joints: NDArray[np.int64] | NDArray[np.float64], unit: JointUnit,
+                   profile: Profile) -> list[tuple[int, str]]:
+    """Rows of `joints` (shape (n, 6), `SampleSet.joints`) far outside the joint limits, each with a message of
+    its first such joint.
 
     Returns
     -------
@@ -639,15 +776,19 @@ def _beyond_limits(counts: NDArray[np.int64], profile: Profile) -> list[tuple[in
     """
     found: list[tuple[int, str]] = []
     # In blocks of rows: the joint angles of millions of rows are never held at once.
-    for start in range(0, len(counts), _LIMIT_ROWS):
-        qs = joints_from_counts(counts[start : start + _LIMIT_ROWS], profile.zero, profile.gain, profile.coupling)
+    for start in range(0, len(joints), _LIMIT_ROWS):
+        block = joints[start : start + _LIMIT_ROWS]
+        qs = (np.asarray(block, dtype=float) if unit.is_angle else
+              joints_from_counts(block, profile.zero, profile.gain, profile.coupling))
         outside = (qs < profile.joint_limits[:, 0] - LIMIT_MARGIN) | (qs > profile.joint_limits[:, 1] + LIMIT_MARGIN)
         for i in np.flatnonzero(outside.any(axis=1)):
             j = int(np.flatnonzero(outside[i])[0])
             lo_deg, hi_deg = np.degrees(profile.joint_limits[j])
-            found.append((start + int(i), f"q{j + 1} = {counts[start + i, j]} counts is {np.degrees(qs[i, j]):.1f} "
-                                          f"deg, far outside joint {j + 1}'s limits [{lo_deg:g}, {hi_deg:g}] deg "
-                                          "(a typo?)"))
+            deg = f"{np.degrees(qs[i, j]):.1f} deg"
+            reading = (f"{block[i, j]} counts is {deg}" if unit.to_si is None else
+                       deg if unit is JointUnit.DEGREES else f"{block[i, j]:g} rad is {deg}")
+            found.append((start + int(i), f"{unit.column(j + 1)} = {reading}, far outside joint {j + 1}'s limits "
+                                          f"[{lo_deg:g}, {hi_deg:g}] deg (a typo?)"))
     return found
 
 
@@ -655,7 +796,7 @@ _LIMIT_ROWS = 1 << 16
 
 
 def _exclude_beyond_limits(samples: SampleSet, profile: Profile) -> SampleSet:
-    beyond = _beyond_limits(samples.counts, profile)
+    beyond = _beyond_limits(samples.joints, samples.joint_unit, profile)
     if not beyond:
         return samples
     warnings = list(samples.warnings)
@@ -726,8 +867,8 @@ def load_poses(path: str | Path, profile: Profile) -> PoseSet:
     reader, rows = _read_table(path, "pose file", len(profile.planes), True)
     if not reader.is_pose_file:
         return _poses_of_samples(_sample_set(reader, rows, path, profile), path)
-    poses = PoseSet(rows.counts, rows.planes - 1, rows.lines, [], path)
-    beyond = _beyond_limits(poses.counts, profile)
+    poses = PoseSet(cast("NDArray[np.int64]", rows.counts), rows.planes - 1, rows.lines, [], path)
+    beyond = _beyond_limits(poses.counts, JointUnit.COUNTS, profile)
     if beyond:
         i, message = beyond[0]
         raise InputError(f"{poses.where(i)}: {message}")
@@ -842,6 +983,9 @@ class SampleWriter:
             if exists:
                 self._mend_last_line(self._fd)
                 existing = load_samples(self.path)
+                if existing.joint_unit.is_angle:
+                    raise InputError(f"{self.path}: holds {existing.joint_unit.noun}; a sampling run writes encoder "
+                                     "counts and cannot continue it")
                 self.rows_before = len(existing) + existing.bad_reads
                 self.with_plane = self._has_plane_column()
         except BaseException:

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import FitError, InputError
-from .model import Parameter, ParameterKind, SystemModel, actuators_from_counts
+from .model import Parameter, ParameterKind, SystemModel, actuators_from_samples
 
 if TYPE_CHECKING:
     from .model import BeamState
@@ -805,6 +805,6 @@ def fit_samples(
             f"but the profile has {n_planes} plane(s)"
         )
     model = SystemModel.from_profile(profile, joints)
-    actuators = actuators_from_counts(samples.counts, profile.zero, profile.gain)
+    actuators = actuators_from_samples(samples, profile)
     fit = identify(model, model.initial_parameters(profile), actuators, samples.distances, samples.planes, options)
     return model, fit

@@ -25,10 +25,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..encoder import counts_from_joints, joints_from_counts
+from ..encoder import counts_from_joints
 from ..errors import InputError
 from ..ik import joints_for_beam
 from ..kinematics import flange2base_transforms
+from ..model import joints_from_samples
 
 if TYPE_CHECKING:
     from ..calibration import CalibrationResult
@@ -95,13 +96,13 @@ class IsoCube:
         return np.vstack([self.centre, corners + DIAGONAL_SHARE * (opposite - corners)])
 
 
-def cube_in_volume(profile: Profile, counts: NDArray[np.int64], share: float = 0.8) -> IsoCube:
+def cube_in_volume(profile: Profile, qs: NDArray[np.float64], share: float = 0.8) -> IsoCube:
     """The largest test cube centred in the flange positions' bounding box.
 
     Parameters
     ----------
-    counts : ndarray, shape (n, 6)
-        The calibration's poses (they span the calibrated volume).
+    qs : ndarray, shape (n, 6)
+        The calibration's poses, joint angles in rad (they span the calibrated volume).
     share : float
         Of the box's smallest extent taken as the edge.
 
@@ -109,7 +110,6 @@ def cube_in_volume(profile: Profile, counts: NDArray[np.int64], share: float = 0
     -------
     IsoCube
     """
-    qs = joints_from_counts(counts, profile.zero, profile.gain, profile.coupling)
     frames = flange2base_transforms(profile.dh, qs)
     p = frames[:, :3, 3]
     lo, hi = p.min(axis=0), p.max(axis=0)
@@ -277,9 +277,8 @@ def accuracy_test(result: CalibrationResult, truth: CellTruth, cube: IsoCube | N
     """
     profile = result.profile
     rng = np.random.default_rng(0) if rng is None else rng
-    counts = result.samples.counts[result.used]
-    cube = cube_in_volume(profile, counts) if cube is None else cube
-    seeds = joints_from_counts(counts, profile.zero, profile.gain, profile.coupling)
+    seeds = joints_from_samples(result.samples, profile)[result.used]
+    cube = cube_in_volume(profile, seeds) if cube is None else cube
     qs, reached = joints_for_positions(profile, cube.positions(), cube.direction, seeds)
     if not reached.all():
         missing = ", ".join(f"P{i + 1}" for i in np.flatnonzero(~reached))

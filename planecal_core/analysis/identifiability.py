@@ -28,7 +28,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..kinematics import geometric_jacobians
-from ..model import Parameter, ParameterKind, ParameterLayout, SystemModel, actuators_from_counts
+from ..model import (
+    Parameter,
+    ParameterKind,
+    ParameterLayout,
+    SystemModel,
+    actuators_from_counts,
+    actuators_from_samples,
+)
 from ..solver import Linearization, Unidentifiable, find_unidentifiable
 
 if TYPE_CHECKING:
@@ -284,7 +291,7 @@ def identifiability_of_result(result: CalibrationResult) -> Identifiability:
     Identifiability
     """
     samples = result.samples.subset(result.used)
-    actuators = actuators_from_counts(samples.counts, result.profile.zero, result.profile.gain)
+    actuators = actuators_from_samples(samples, result.profile)
     return _summary(result.profile, result.layout, result.parameters, actuators, samples.planes,
                     result.linearization, result.unidentifiable)
 

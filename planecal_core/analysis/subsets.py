@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from ..calibration import CalibrationResult, calibrate
 from ..errors import FitError
-from ..model import Parameter, ParameterKind, SystemModel, actuators_from_counts
+from ..model import Parameter, ParameterKind, SystemModel, actuators_from_samples
 from ..solver import identify
 
 if TYPE_CHECKING:
@@ -233,7 +233,7 @@ class _Pool:
             raise FitError(f"{samples.path or 'samples'}: the pool's calibration failed ({self.result.reason})")
         used = self.result.used
         self.model = SystemModel.from_profile(profile, self.result.joints)
-        self.actuators = actuators_from_counts(samples.counts[used], profile.zero, profile.gain)
+        self.actuators = actuators_from_samples(samples, profile)[used]
         self.distances = samples.distances[used]
         self.planes = samples.planes[used]
         self.size = int(used.sum())

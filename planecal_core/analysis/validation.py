@@ -23,7 +23,7 @@ from ..calibration import CalibrationResult, calibrate
 from ..encoder import counts_from_joints, joints_from_counts
 from ..errors import FitError, InputError
 from ..ik import joints_for_beam
-from ..model import SystemModel, actuators_from_counts, beams_from_joints
+from ..model import SystemModel, actuators_from_samples, beams_from_joints
 from ..plane import distances_to_plane, n_tilde_from_point_normal
 from ..sensor import beam_from_phi
 
@@ -129,7 +129,7 @@ def holdout_validation(profile: Profile, samples: SampleSet, train: int | float 
         raise FitError(f"hold-out: the calibration on {n_train} samples failed ({result.reason})")
     model = SystemModel.from_profile(profile, result.joints)
     test = samples.subset(test_index)
-    actuators = actuators_from_counts(test.counts, profile.zero, profile.gain)
+    actuators = actuators_from_samples(test, profile)
     before = test.distances - model.distances(result.initial, actuators, test.planes)
     after = test.distances - model.distances(result.parameters, actuators, test.planes)
     return HoldoutResult(

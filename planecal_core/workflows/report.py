@@ -29,8 +29,8 @@ from ..analysis.validation import (
     place_gauge_block,
     simulate_gauge_block,
 )
-from ..encoder import joints_from_counts
 from ..errors import InputError
+from ..model import joints_from_samples
 from ..samples import load_samples
 from ..truth import CellTruth, check_truth, load_truth
 from .analyze import Progress, SubsetSpec, pool_of, run_subsets
@@ -176,8 +176,7 @@ def build_report(request: ReportRequest, calibrated: CalibrationOutcome | None =
     if truth is not None:
         accuracy = accuracy_test(result, truth, rng=rng)
         samples = outcome.samples
-        seeds = joints_from_counts(samples.counts[result.used], profile.zero, profile.gain,
-                                   profile.coupling)[::GAUGE_SEED_STRIDE]
+        seeds = joints_from_samples(samples, profile)[result.used][::GAUGE_SEED_STRIDE]
         try:
             block = place_gauge_block(profile, accuracy.cube.centre, request.gauge_length_mm * 1e-3, seeds)
             gauge = {"before": simulate_gauge_block(profile, truth, block, seeds, rng),

@@ -29,7 +29,7 @@ from scipy.optimize import least_squares
 
 from ..analysis.validation import ErrorStats
 from ..errors import FitError, InputError, ModelError
-from ..model import ParameterKind, ParameterLayout, SystemModel, actuators_from_counts
+from ..model import ParameterKind, ParameterLayout, SystemModel, actuators_from_samples
 from ..samples import load_samples
 from ..solver import Linearization, Unidentifiable, find_unidentifiable
 from .options import OptionError
@@ -374,7 +374,7 @@ def validate_samples(request: ValidateRequest, samples: SampleSet) -> Validation
     predictor = _PREDICTORS[kind]
     model = _held_model(profile)
     x = model.initial_parameters(profile)
-    actuators = actuators_from_counts(samples.counts, profile.zero, profile.gain)
+    actuators = actuators_from_samples(samples, profile)
     residuals = predictor.residuals(model, x, actuators, samples)
     _check_predictable(residuals, samples)
     refit = None
