@@ -2,7 +2,8 @@
 
 This is the seed's optimization application (7.2) with the statistics it
 lacked, and the correction step (5.3, step 4): the new zero-reference counts
-to enter into the controller.
+to enter into the controller or, for samples of joint angles, the offsets to
+add to the angles the controller reports (`CalibrationResult.joint_offsets`).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from .solver import Fit, SolverOptions, fit_samples
 
 if TYPE_CHECKING:
     from .profile import Profile
-    from .samples import SampleSet
+    from .samples import JointUnit, SampleSet
 
 
 def solver_options(profile: Profile) -> SolverOptions:
@@ -80,6 +81,48 @@ class CalibrationResult(Fit):
     def encoder_zero(self) -> NDArray[np.float64]:
         """New zero-reference counts (float), shape (6,); the profile's for other joints."""
         return self.profile.zero - self.profile.gain * self.layout.offsets(self.parameters)
+
+    @property
+    def joint_unit(self) -> JointUnit:
+        """What the samples' joint columns hold: counts, or angles in degrees or radians."""
+        return self.samples.joint_unit
+
+    @property
+    def joint_offsets(self) -> NDArray[np.float64]:
+        """Joint-angle offsets ``C @ delta``, rad, shape (6,): the model's joint angle is the reported one plus this.
+
+        What a controller that reports (and corrects) joint angles needs; the
+        coupling ``C`` (seed 6.4.1) carries a wrist actuator's offset into the
+        joints it drives. 0 for joints no calibrated joint drives.
+        """
+        return self.profile.coupling @ self.layout.offsets(self.parameters)
+
+    @property
+    def offset_joints(self) -> tuple[int, ...]:
+        """1-based joints whose `joint_offsets` a calibrated joint drives (through the coupling)."""
+        driven = np.abs(self.profile.coupling[:, [j - 1 for j in self.joints]]).sum(axis=1) > 0
+        return tuple(int(j) + 1 for j in np.flatnonzero(driven))
+
+    @property
+    def joint_offsets_std(self) -> NDArray[np.float64]:
+        """1-sigma of `joint_offsets`, rad, shape (6,): ``sqrt(diag(C cov C^T))`` of the offsets' covariance.
+
+        0 for joints not in `offset_joints`; NaN for a joint driven by a
+        calibrated joint the data cannot determine, and for every joint of a
+        fit without degrees of freedom.
+        """
+        offsets = self.layout.of_kind(ParameterKind.JOINT_OFFSET)
+        index = [p.index for p in offsets]
+        joint = [int(p.joint or 0) - 1 for p in offsets]
+        covariance = np.zeros((6, 6))
+        covariance[np.ix_(joint, joint)] = self.covariance[np.ix_(index, index)]
+        C = self.profile.coupling
+        std = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", C, covariance, C), 0.0))
+        frozen = [int(p.joint or 0) - 1 for p in offsets if not self.free[p.index]]
+        std[np.abs(C[:, frozen]).sum(axis=1) > 0] = np.nan
+        if self.dof <= 0:
+            std[[j - 1 for j in self.offset_joints]] = np.nan
+        return std
 
     @property
     def encoder_zero_std(self) -> NDArray[np.float64]:
@@ -156,6 +199,23 @@ class CalibrationResult(Fit):
         r = (self.initial_residuals if initial else self.residuals)[self.used]
         return float(np.sqrt(np.mean(r**2)) * 1e3), float(np.max(np.abs(r)) * 1e3)
 
+    def _zero_dict(self) -> dict[str, Any]:
+        """The correction for the controller: zero-reference counts, or joint offsets in the samples' angle unit."""
+        unit = self.joint_unit
+        if unit.to_si is None:
+            return {
+                "encoder_zero_counts": self.encoder_zero.tolist(),
+                "encoder_zero_counts_rounded": self.encoder_zero_counts.tolist(),
+                "encoder_zero_hex": self.encoder_zero_hex,
+                "encoder_zero_std_counts": self.encoder_zero_std.tolist(),
+            }
+        driven = self.offset_joints
+        std = self.joint_offsets_std / unit.to_si
+        return {
+            f"zero_offsets_{unit.key}": (self.joint_offsets / unit.to_si).tolist(),
+            f"zero_offsets_std_{unit.key}": [float(std[j]) if j + 1 in driven else None for j in range(6)],
+        }
+
     def to_dict(self) -> dict[str, Any]:
         """The result as the JSON object of ``planecal calibrate --json``: plain values, None for every NaN or inf."""
         rms, mx = self.residual_stats()
@@ -185,10 +245,8 @@ class CalibrationResult(Fit):
             "max_abs_residual_mm": mx,
             "initial": {"rms_residual_mm": rms0, "max_abs_residual_mm": mx0},
             "joints": list(self.joints),
-            "encoder_zero_counts": self.encoder_zero.tolist(),
-            "encoder_zero_counts_rounded": self.encoder_zero_counts.tolist(),
-            "encoder_zero_hex": self.encoder_zero_hex,
-            "encoder_zero_std_counts": self.encoder_zero_std.tolist(),
+            "joint_unit": self.joint_unit.key,
+            **self._zero_dict(),
             "planes": planes,
             "sensor": {
                 "origin": self.parameters[self.layout.origin].tolist(),

@@ -292,6 +292,11 @@ class ProvenanceSection(Record):
         ... and the standard deviation of each one's zero reference, counts.
     quality : str
         ``ok``, ``warnings`` or ``failed`` (saved with ``--force``).
+    joint_unit : str
+        What the sample file's joints were: ``counts``, ``deg`` or ``rad``
+        (`planecal_core.samples.JointUnit`); "" for a profile saved before
+        the key was written. From angles, the zero references were moved by
+        the offsets through the encoder gain.
     """
 
     samples: str = key(Kind.STRING, default="")
@@ -302,6 +307,7 @@ class ProvenanceSection(Record):
     joints: tuple[int, ...] | None = key(Kind.INTEGERS, (None,), default=None, check=_joint_list)
     std_counts: NDArray[np.float64] | None = key(Kind.ARRAY, (None,), default=None)
     quality: str = key(Kind.STRING, default="")
+    joint_unit: str = key(Kind.STRING, default="")
 
 
 class _Forward(Generic[T]):

@@ -227,6 +227,7 @@ def provenance(outcome: CalibrationOutcome) -> ProvenanceSection:
         joints=tuple(with_std),
         std_counts=std[[j - 1 for j in with_std]],
         quality=result.quality.status.value,
+        joint_unit=result.joint_unit.key,
     )
 
 
