@@ -784,7 +784,8 @@ def _beyond_limits(joints: NDArray[np.int64] | NDArray[np.float64], unit: JointU
         for i in np.flatnonzero(outside.any(axis=1)):
             j = int(np.flatnonzero(outside[i])[0])
             lo_deg, hi_deg = np.degrees(profile.joint_limits[j])
-            deg = f"{np.degrees(qs[i, j]):.1f} deg"
+            with np.errstate(over="ignore"):  # 1e308 rad is a finite reading, and a typo
+                deg = f"{np.degrees(qs[i, j]):.1f} deg"
             reading = (f"{block[i, j]} counts is {deg}" if unit.to_si is None else
                        deg if unit is JointUnit.DEGREES else f"{block[i, j]:g} rad is {deg}")
             found.append((start + int(i), f"{unit.column(j + 1)} = {reading}, far outside joint {j + 1}'s limits "

@@ -32,8 +32,13 @@ FUZZ = settings(max_examples=300, deadline=None, derandomize=True, database=None
 OUTCOMES: Counter[tuple[str, str]] = Counter()
 
 SAMPLE_HEADERS = ["q1 q2 q3 q4 q5 q6 Dm plane", "q1\tq2\tq3\tq4\tq5\tq6\tDm", "q1,q2,q3,q4,q5,q6,Dm,plane",
-                  "Q1 Q2 Q3 Q4 Q5 Q6 DM PLANE", "q1 q2 q3 q4 q5 q6 Dm plane extra", "\ufeffq1 q2 q3 q4 q5 q6 Dm plane"]
-POSE_HEADERS = ["q1 q2 q3 q4 q5 q6 plane", "q1,q2,q3,q4,q5,q6,plane"]
+                  "Q1 Q2 Q3 Q4 Q5 Q6 DM PLANE", "q1 q2 q3 q4 q5 q6 Dm plane extra", "\ufeffq1 q2 q3 q4 q5 q6 Dm plane",
+                  # Joint angles (issue 10), in each unit and case, mixed units and unknown columns.
+                  "q1_deg q2_deg q3_deg q4_deg q5_deg q6_deg Dm plane", "Q1_RAD,Q2_RAD,Q3_RAD,Q4_RAD,Q5_RAD,Q6_RAD,DM",
+                  "q1_Deg\tq2_DEG\tq3_deg\tq4_deg\tq5_deg\tq6_deg\tdm\tplane", "q1_deg q2 q3 q4 q5 q6_rad Dm plane",
+                  "q1_grad q2_grad q3_grad q4_grad q5_grad q6_grad Dm",
+                  "q1_deg q2_deg q3_deg q4_deg q5_deg q6_deg Dm mm"]
+POSE_HEADERS = ["q1 q2 q3 q4 q5 q6 plane", "q1,q2,q3,q4,q5,q6,plane", "q1_deg q2_deg q3_deg q4_deg q5_deg q6_deg plane"]
 
 HOSTILE_TOKENS = st.sampled_from([
     "", "0", "-0", "1", "+5", "8388608", "-8388608", str(2**31 - 1), str(2**31), str(-(2**31)), str(-(2**31) - 1),
@@ -78,12 +83,17 @@ def plain_files(draw: st.DrawFn) -> tuple[bytes, str]:
 
 @st.composite
 def mutated_files(draw: st.DrawFn) -> tuple[bytes, int | None]:
-    """A sample file of plausible rows with one field replaced by a hostile token, and that field's line."""
+    """A sample file of plausible rows (counts, or joint angles) with one field replaced by a hostile token, and that
+    field's line."""
     n_rows = draw(st.integers(1, 20))
-    lines = ["q1 q2 q3 q4 q5 q6 Dm plane"]
+    suffix = draw(st.sampled_from(["", "_deg", "_rad"]))
+    lines = [" ".join(f"q{j}{suffix}" for j in range(1, 7)) + " Dm plane"]
     for _ in range(n_rows):
-        counts = [str(8388608 + draw(st.integers(-20000, 20000))) for _ in range(6)]
-        lines.append(" ".join([*counts, f"{draw(st.floats(66, 94)):.5f}", "1"]))
+        if suffix:
+            joints = [f"{draw(st.floats(-1, 1)) * (60 if suffix == '_deg' else 1):.9f}" for _ in range(6)]
+        else:
+            joints = [str(8388608 + draw(st.integers(-20000, 20000))) for _ in range(6)]
+        lines.append(" ".join([*joints, f"{draw(st.floats(66, 94)):.5f}", "1"]))
     row = draw(st.integers(1, n_rows))
     fields = lines[row].split(" ")
     fields[draw(st.integers(0, 7))] = draw(HOSTILE_TOKENS)
