@@ -221,6 +221,20 @@ def test_a_profile_calibrated_from_angles_holds_the_zero_references_of_the_count
         assert limit[0] < rms < limit[1], (samples, rms)
 
 
+def test_the_report_of_angles_gives_the_joint_offsets_not_zero_counts(tmp_path, mc70, example, capsys):
+    path = tmp_path / "deg.txt"
+    angle_file(path, example, mc70, JointUnit.DEGREES)
+    out = tmp_path / "report.md"
+    assert main(["report", str(path), "--profile", str(MC70), "--out", str(out)]) == 0, capsys.readouterr().err
+    text = out.read_text()
+    assert "## Joint offsets (deg) to enter into the controller" in text and "Zero references" not in text
+    rows = dict(re.findall(r"^\| (q\d_deg) \| (-?\d+\.\d+) \| \d+\.\d+ \|$", text, re.M))
+    assert list(rows) == ["q2_deg", "q3_deg", "q4_deg", "q5_deg", "q6_deg"]
+    data = json.loads(out.with_suffix(".json").read_text())["calibration"]
+    assert [row["joint"] for row in data["offset_table"]] == [2, 3, 4, 5, 6] and "zero_table" not in data
+    assert float(rows["q2_deg"]) == pytest.approx(data["zero_offsets_deg"][1], abs=1e-6)
+
+
 @pytest.mark.parametrize("body,message", [
     ("q1_deg q2_deg q3_deg q4_deg q5_deg q6_deg Dm\n1 2 x 4 5 6 80\n", ":2: column 3 (q3_deg): expected a joint angle "
                                                                       "in deg, got 'x'"),

@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 from ..errors import InputError
 from ..files import atomic_write, dumps_json
 from ..model import ParameterKind
-from ..report_text import histogram_counts, parameter_rows, zero_rows
+from ..report_text import histogram_counts, offset_rows, parameter_rows, zero_rows
 from .identifiability import Identifiability, identifiability_of_result
 
 if TYPE_CHECKING:
@@ -81,10 +81,15 @@ def report_data(result: CalibrationResult, identifiability: Identifiability | No
         {"name": n, "unit": u, "initial": i, "updated": v, "correction": c, "std": s}
         for n, u, i, v, c, s in parameter_rows(result)
     ]
-    calibration["zero_table"] = [
-        {"joint": j, "old": o, "new": n, "rounded": r, "hex": h, "std_counts": s}
-        for j, o, n, r, h, s in zero_rows(result)
-    ]
+    if result.joint_unit.is_angle:
+        # What a controller that reports joint angles takes: the offsets in the file's unit, not counts.
+        calibration["offset_table"] = [{"joint": j, "offset": o, "std": s if s is not None and np.isfinite(s) else None}
+                                       for j, o, s in offset_rows(result)]
+    else:
+        calibration["zero_table"] = [
+            {"joint": j, "old": o, "new": n, "rounded": r, "hex": h, "std_counts": s}
+            for j, o, n, r, h, s in zero_rows(result)
+        ]
     return {
         "generated": datetime.now(UTC).isoformat(timespec="seconds"),
         "profile": {"name": result.profile.name, "path": str(result.profile.path) if result.profile.path else None,
@@ -127,10 +132,19 @@ def render_markdown(data: dict[str, Any]) -> str:
            f"{data['data']['bad_reads']} bad read(s); per plane {data['data']['per_plane']}",
            f"- calibrated joints: {', '.join(map(str, cal['joints']))}",
            f"- solver: {cal['reason']} after {cal['iterations']} iteration(s)", ""]
-    out += ["## Zero references to enter into the controller", ""]
-    out += _table(["joint", "old", "new", "rounded", "hex", "std (counts)"],
-                  [[f"q{z['joint']}", f"{z['old']:.0f}", f"{z['new']:.3f}", z["rounded"], z["hex"],
-                    _num(z["std_counts"], ".2f")] for z in cal["zero_table"]])
+    if "offset_table" in cal:
+        unit = cal["joint_unit"]
+        digits = ".6f" if unit == "deg" else ".8f"
+        out += [f"## Joint offsets ({unit}) to enter into the controller", "",
+                "The true joint angle is the reported one plus the offset.", ""]
+        out += _table(["joint", f"offset ({unit})", f"std ({unit})"],
+                      [[f"q{z['joint']}_{unit}", format(z["offset"], digits), _num(z["std"], digits)]
+                       for z in cal["offset_table"]])
+    else:
+        out += ["## Zero references to enter into the controller", ""]
+        out += _table(["joint", "old", "new", "rounded", "hex", "std (counts)"],
+                      [[f"q{z['joint']}", f"{z['old']:.0f}", f"{z['new']:.3f}", z["rounded"], z["hex"],
+                        _num(z["std_counts"], ".2f")] for z in cal["zero_table"]])
     out += ["", "## Parameters", ""]
     out += _table(["parameter", "unit", "initial", "updated", "correction", "std"],
                   [[p["name"], p["unit"], f"{p['initial']:.6f}", f"{p['updated']:.6f}", f"{p['correction']:.6f}",
