@@ -235,6 +235,21 @@ def test_the_report_of_angles_gives_the_joint_offsets_not_zero_counts(tmp_path, 
     assert float(rows["q2_deg"]) == pytest.approx(data["zero_offsets_deg"][1], abs=1e-6)
 
 
+def test_the_analysis_of_angles_is_that_of_the_counts_without_zero_counts(tmp_path, mc70, example, capsys):
+    path = tmp_path / "rad.txt"
+    angle_file(path, example, mc70, JointUnit.RADIANS)
+    outputs = []
+    for samples in (EXAMPLE_SAMPLES, path):
+        capsys.readouterr()
+        assert main(["analyze", str(samples), "--profile", str(MC70), "--sizes", "30,60", "--repeats", "3"]) == 0
+        outputs.append(capsys.readouterr().out)
+    # The subset table (size, joint, ...) and the bootstrap intervals (joint, low, high), digit for digit.
+    pattern = r"^ *\d+ +q\d .*$|^q\d +-?\d+\.\d{4} +-?\d+\.\d{4}"
+    from_counts, from_angles = (re.findall(pattern, out, re.M) for out in outputs)
+    assert len(from_counts) == 12 and from_angles == from_counts
+    assert "zero counts" in outputs[0] and "zero counts" not in outputs[1]
+
+
 @pytest.mark.parametrize("body,message", [
     ("q1_deg q2_deg q3_deg q4_deg q5_deg q6_deg Dm\n1 2 x 4 5 6 80\n", ":2: column 3 (q3_deg): expected a joint angle "
                                                                       "in deg, got 'x'"),

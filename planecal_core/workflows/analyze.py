@@ -167,10 +167,13 @@ class Analysis:
                  "subsets per size):", *a.joint_table_lines()]
         if a.bootstrap is not None:
             b = a.bootstrap
+            # Zero counts mean nothing to a controller that reports joint angles: not shown for a file of angles.
+            counts = not self.calibration.result.joint_unit.is_angle
             lines += ["", f"bootstrap {b.confidence:.0%} intervals ({b.resamples} resamples of the pool):",
-                      f"{'joint':<7}{'low mrad':>10}{'high mrad':>11}{'zero counts':>26}"]
+                      f"{'joint':<7}{'low mrad':>10}{'high mrad':>11}" + (f"{'zero counts':>26}" if counts else "")]
             lines += [f"q{j:<6}{b.low[i] * 1e3:>10.4f}{b.high[i] * 1e3:>11.4f}"
-                      f"{b.low_counts[i]:>14.1f} .. {b.high_counts[i]:.1f}" for i, j in enumerate(b.joints)]
+                      + (f"{b.low_counts[i]:>14.1f} .. {b.high_counts[i]:.1f}" if counts else "")
+                      for i, j in enumerate(b.joints)]
         return "\n".join(lines)
 
 
