@@ -27,9 +27,8 @@ column. A UTF-8 byte-order mark at the start of a file is skipped.
 
 Files are read in blocks of `BLOCK_BYTES`: each block of plain data lines
 (the form the sampling run writes) is checked and converted by numpy as a
-whole, any other block line by line, with the same result (a file of joint
-angles is read line by line). Memory is that of the arrays, whatever the
-size of the file.
+whole, any other block line by line, with the same result. Memory is that
+of the arrays, whatever the size of the file.
 
 Pose files (`load_poses`, `save_poses`) list poses to sample, without
 readings: the header ``q1 q2 q3 q4 q5 q6 plane``, the same separators and
@@ -216,6 +215,8 @@ class _Field(Enum):
 
 
 _COUNT_FIELDS = (_Field.COUNT,) * 6
+#: Fields read as decimals (the others are integers).
+_DECIMAL_FIELDS = (_Field.ANGLE, _Field.DISTANCE)
 #: ASCII whitespace: what the text format splits fields on and what is stripped around a line or a CSV field.
 _BLANKS = " \t\n\r\f\v"
 _BLANK_RUN = re.compile(r"[ \t\n\r\f\v]+")
@@ -505,11 +506,10 @@ class _TableReader:
         it accepts `_slow` accepts with the same values: integers of up to 10
         digits and mantissas of up to 15 are exact in int64 and float64, and a
         distance ``M / 10**k`` of two exact doubles is the correctly rounded
-        value `float` gives.
+        value `float` gives; so is a joint angle, its sign applied to the
+        double (``-0`` is ``-0.0``, as `float` reads it).
         """
         assert self.fields is not None
-        if self.joint_unit.is_angle:
-            return False  # the fast path reads integer joints only
         if not block.endswith(b"\n"):
             block += b"\n"
         if block.translate(None, self._allowed):
@@ -529,22 +529,29 @@ class _TableReader:
                 fields = self._fields_in(a[:width], newlines[:1])
                 if fields is None:
                     return False
-                integers, distances = _values_of_layout(table, *fields, None if self.is_pose_file else 6)
-                return self._keep(integers, distances, first_line)
+                return self._keep(*_values_of_layout(table, *fields, self._decimal_cols), first_line)
         fields = self._fields_in(a, newlines)
         if fields is None:
             return False
         starts, ends, signed, frac_digits = fields
-        n_cols = len(self.fields)
-        integer_cols = [c for c, f in enumerate(self.fields) if f is not _Field.DISTANCE]
-        at = (np.arange(len(newlines))[:, None] * n_cols + integer_cols).ravel()
+        n_lines, n_cols = len(newlines), len(self.fields)
+        integer_cols = [c for c in range(n_cols) if c not in self._decimal_cols]
+        at = (np.arange(n_lines)[:, None] * n_cols + integer_cols).ravel()
         integers = _digit_values(a, starts[at], ends[at], 11)
         integers[signed[at]] *= -1
-        distances = None
-        if not self.is_pose_file:
-            k = frac_digits[6::n_cols]
-            distances = _digit_values(a, starts[6::n_cols], ends[6::n_cols], 16, k) / 10.0**k
-        return self._keep(integers.reshape(len(newlines), len(integer_cols)), distances, first_line)
+        at = (np.arange(n_lines)[:, None] * n_cols + self._decimal_cols).ravel()
+        k = frac_digits[at]
+        # Up to 15 digits, a mark and a sign.
+        decimals = _digit_values(a, starts[at], ends[at], 17, k) / 10.0**k
+        decimals[signed[at]] *= -1.0
+        return self._keep(integers.reshape(n_lines, len(integer_cols)),
+                          decimals.reshape(n_lines, len(self._decimal_cols)), first_line)
+
+    @property
+    def _decimal_cols(self) -> list[int]:
+        """The columns read as decimals: the joint angles, if any, and the distance."""
+        assert self.fields is not None
+        return [c for c, f in enumerate(self.fields) if f in _DECIMAL_FIELDS]
 
     def _fields_in(self, a: NDArray[np.uint8], newlines: NDArray[np.intp]) -> tuple[
             NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_], NDArray[np.intp]] | None:
@@ -561,8 +568,9 @@ class _TableReader:
         -------
         tuple of ndarray, each shape (n_lines * n_cols,), or None
             None unless every line has the header's fields, each of at most
-            10 digits (15 for a distance), a sign only before a count's digits
-            and a decimal mark only between a distance's.
+            10 digits (15 for a decimal: a joint angle or the distance), a sign
+            only before a joint's digits and a decimal mark only between a
+            decimal's.
         """
         assert self.fields is not None
         n_lines, n_cols = len(newlines), len(self.fields)
@@ -590,33 +598,44 @@ class _TableReader:
             return None
         signed = np.zeros(len(starts), dtype=bool)
         signed[minus_token] = True
-        # A decimal mark sits between digits, in the distance, once in it.
+        # A decimal mark sits between digits, in a decimal column, once in a field.
         marks = np.flatnonzero(self._classes[a] == _MARK)
         mark_token = np.searchsorted(starts, marks, side="right") - 1
-        distance_col = -1 if self.is_pose_file else 6
-        if not (np.all(digit[marks - 1]) and np.all(digit[marks + 1]) and np.all(mark_token % n_cols == distance_col)
-                and np.all(np.diff(mark_token) > 0)):
+        if not (np.all(digit[marks - 1]) and np.all(digit[marks + 1])
+                and np.all(np.isin(mark_token % n_cols, self._decimal_cols)) and np.all(np.diff(mark_token) > 0)):
             return None
         frac_digits = np.zeros(len(starts), dtype=np.intp)
         frac_digits[mark_token] = ends[mark_token] - marks
         digits = (ends - starts + 1 - signed - (frac_digits > 0)).reshape(n_lines, n_cols)
-        if not np.all(digits <= np.array([15 if f is _Field.DISTANCE else 10 for f in self.fields])):
+        if not np.all(digits <= np.array([15 if f in _DECIMAL_FIELDS else 10 for f in self.fields])):
             return None
         return starts, ends, signed, frac_digits
 
-    def _keep(self, integers: NDArray[np.int64], distances: NDArray[np.float64] | None, first_line: int) -> bool:
-        """Keep a block's rows (counts, plane; distances in mm) if in range; False (nothing kept) if not."""
+    def _keep(self, integers: NDArray[np.int64], decimals: NDArray[np.float64], first_line: int) -> bool:
+        """Keep a block's rows if in range; False (nothing kept) if not.
+
+        Parameters
+        ----------
+        integers : ndarray, shape (n_lines, n_integer_cols), int64
+            Counts (if any), then the plane (if any).
+        decimals : ndarray, shape (n_lines, n_decimal_cols)
+            Joint angles in the file's unit (if any), then the distance in mm (but in a pose file).
+        """
         n_lines = len(integers)
-        counts = integers[:, :6]
-        if np.any(counts < COUNT_MIN) or np.any(counts > COUNT_MAX):
-            return False
+        counts: NDArray[np.int64] | NDArray[np.float64]
+        if self.joint_unit.is_angle:
+            counts = decimals[:, :6]
+        else:
+            counts, integers = integers[:, :6], integers[:, 6:]
+            if np.any(counts < COUNT_MIN) or np.any(counts > COUNT_MAX):
+                return False
         if self.has_plane:
-            planes = integers[:, 6].astype(np.intp)
+            planes = integers[:, 0].astype(np.intp)
             if np.any(planes < 1) or np.any(planes > (PLANE_MAX if self.n_planes is None else self.n_planes)):
                 return False
         else:
             planes = np.ones(n_lines, dtype=np.intp)
-        distances = np.full(n_lines, np.nan) if distances is None else distances
+        distances = np.full(n_lines, np.nan) if self.is_pose_file else decimals[:, -1]
         rows = self._data_row + 1 + np.arange(n_lines, dtype=np.intp)
         lines = first_line + np.arange(n_lines, dtype=np.intp)
         self._data_row += n_lines
@@ -626,7 +645,8 @@ class _TableReader:
             keep = ~bad
             counts, distances, planes = counts[keep], distances[keep], planes[keep]
             rows, lines = rows[keep], lines[keep]
-        self._parts.append(_Rows(np.ascontiguousarray(counts), distances, planes, rows, lines))
+        joints = np.ascontiguousarray(counts, dtype=float if self.joint_unit.is_angle else np.int64)
+        self._parts.append(_Rows(joints, distances, planes, rows, lines))
         return True
 
 
@@ -645,9 +665,9 @@ def _byte_classes(is_csv: bool) -> NDArray[np.uint8]:
 
 
 def _values_of_layout(table: NDArray[np.uint8], starts: NDArray[np.intp], ends: NDArray[np.intp],
-                      signed: NDArray[np.bool_], frac_digits: NDArray[np.intp], distance_col: int | None) -> tuple[
-                          NDArray[np.int64], NDArray[np.float64] | None]:
-    """Integers and distances of lines that share one layout, from that of the first.
+                      signed: NDArray[np.bool_], frac_digits: NDArray[np.intp], decimal_cols: list[int]) -> tuple[
+                          NDArray[np.int64], NDArray[np.float64]]:
+    """Integers and decimals of lines that share one layout, from that of the first.
 
     Parameters
     ----------
@@ -655,29 +675,29 @@ def _values_of_layout(table: NDArray[np.uint8], starts: NDArray[np.intp], ends: 
         One line a row, every byte of the class of the first line's.
     starts, ends, signed, frac_digits : ndarray, shape (n_cols,)
         The first line's fields (`_TableReader._fields_in`).
-    distance_col : int or None
-        The column of the distance (None: a pose file's, without one).
+    decimal_cols : list of int
+        The columns read as decimals (joint angles, the distance).
 
     Returns
     -------
-    integers : ndarray, shape (n_lines, n_cols - 1 or n_cols), int64
-        Every column but the distance.
-    distances : ndarray, shape (n_lines,), or None
-        mm; None without `distance_col`.
+    integers : ndarray, shape (n_lines, n_cols - len(decimal_cols)), int64
+        Every other column.
+    decimals : ndarray, shape (n_lines, len(decimal_cols))
     """
-    integers = []
-    distances = None
-    n_cols = len(starts)
-    for col in range(n_cols):
+    n_lines = len(table)
+    integers = [np.zeros((n_lines, 0), dtype=np.int64)]
+    decimals = [np.zeros((n_lines, 0))]
+    for col in range(len(starts)):
         span = table[:, starts[col] : ends[col] + 1]
         digit = (span[0] >= 48) & (span[0] <= 57)
         places = (np.cumsum(digit[::-1])[::-1] - 1)[digit]
         value = (span[:, digit].astype(np.int64) - 48) @ _POWERS_OF_TEN[places]
-        if col == distance_col:
-            distances = value / 10.0 ** frac_digits[col]
+        if col in decimal_cols:
+            decimal = value / 10.0 ** frac_digits[col]
+            decimals.append((-decimal if signed[col] else decimal)[:, None])
         else:
-            integers.append(-value if signed[col] else value)
-    return np.stack(integers, axis=1), distances
+            integers.append((-value if signed[col] else value)[:, None])
+    return np.concatenate(integers, axis=1), np.concatenate(decimals, axis=1)
 
 
 def _digit_values(a: NDArray[np.uint8], starts: NDArray[np.intp], ends: NDArray[np.intp], width: int,

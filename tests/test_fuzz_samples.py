@@ -48,6 +48,9 @@ HOSTILE_TOKENS = st.sampled_from([
 ])
 PLAIN_INT = st.integers(-(2**31), 2**31 - 1).map(str)
 PLAIN_DM = st.decimals(min_value=0, max_value=10**6, places=6, allow_nan=False).map(str)
+#: Joint angles as a controller writes them: up to 15 digits, a sign, "-0" and "-0.0" among them.
+PLAIN_ANGLE = st.one_of(st.decimals(min_value=-(10**6), max_value=10**6, places=9, allow_nan=False).map(str),
+                        st.sampled_from(["-0", "-0.0", "0", "360", "-179.999999999999"]))
 
 
 def row_text(tokens: list[str], separator: str) -> str:
@@ -70,14 +73,18 @@ def hostile_files(draw: st.DrawFn, headers: list[str]) -> bytes:
 
 @st.composite
 def plain_files(draw: st.DrawFn) -> tuple[bytes, str]:
-    """Well-formed sample files of plain numbers in the text or CSV format, and their suffix."""
+    """Well-formed sample files of plain numbers (counts, or joint angles) in the text or CSV format, and their
+    suffix."""
     csv = draw(st.booleans())
     separator = "," if csv else draw(st.sampled_from(["\t", " ", "  ", " \t"]))
-    rows = draw(st.lists(st.tuples(st.lists(PLAIN_INT, min_size=6, max_size=6), PLAIN_DM, st.integers(1, 1)),
+    suffix = draw(st.sampled_from(["", "_deg", "_rad"]))
+    joint = PLAIN_ANGLE if suffix else PLAIN_INT
+    rows = draw(st.lists(st.tuples(st.lists(joint, min_size=6, max_size=6), PLAIN_DM, st.integers(1, 1)),
                          min_size=1, max_size=30))
     mark = "." if csv else draw(st.sampled_from([".", ","]))
-    lines = [separator.join(["q1", "q2", "q3", "q4", "q5", "q6", "Dm", "plane"])]
-    lines += [separator.join([*counts, dm.replace(".", mark), str(plane)]) for counts, dm, plane in rows]
+    lines = [separator.join([f"q{j}{suffix}" for j in range(1, 7)] + ["Dm", "plane"])]
+    lines += [separator.join([*(q.replace(".", mark) for q in joints), dm.replace(".", mark), str(plane)])
+              for joints, dm, plane in rows]
     return ("\n".join(lines) + draw(st.sampled_from(["\n", ""]))).encode(), ".csv" if csv else ".txt"
 
 
@@ -184,7 +191,8 @@ def test_plain_rows_read_the_same_with_and_without_the_fast_path(folder, data):
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(_TableReader, "_fast", lambda self, block, first_line: False)
         slow = load_samples(path)
-    for name in ("counts", "distances", "planes", "rows", "lines"):
+    assert fast.joint_unit is slow.joint_unit
+    for name in ("joints", "distances", "planes", "rows", "lines"):
         assert getattr(fast, name).tobytes() == getattr(slow, name).tobytes(), name
     assert fast.bad_read_rows == slow.bad_read_rows
     OUTCOMES[("plain", "read, fast = slow")] += 1

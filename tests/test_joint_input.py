@@ -25,6 +25,7 @@ from planecal_core import (
     load_samples,
     load_truth,
 )
+from planecal_core import samples as samples_module
 from planecal_core.cli import main
 from planecal_core.errors import InputError
 from tests.support.paths import EXAMPLE_SAMPLES, EXAMPLE_TRUTH, MC70
@@ -125,6 +126,40 @@ def test_angles_far_outside_the_limits_are_excluded_naming_the_column(tmp_path, 
     assert len(samples) == 1 and samples.rows.tolist() == [1]
     assert samples.warnings == [f"{path}:3: q2_deg = 170.0 deg, far outside joint 2's limits [-135, 80] deg "
                                 "(a typo?); row excluded"]
+
+
+@pytest.mark.parametrize("suffix,unit,separator,mark", [(".txt", "deg", "\t", "."), (".txt", "rad", " ", ","),
+                                                       (".csv", "deg", ",", ".")])
+@pytest.mark.parametrize("same_width", [True, False])
+def test_plain_angle_files_are_read_by_numpy_as_line_by_line(tmp_path, monkeypatch, suffix, unit, separator, mark,
+                                                               same_width):
+    rng = np.random.default_rng(3)
+    if same_width:
+        # One layout for every line (each column of one sign and width): numpy reads the lines as a table.
+        angles = rng.uniform(10, 99, (500, 6)) * [1, -1, 1, -1, -1, 1]
+        first = ["10.000000", "-00.000000", "99.500000", "-10.000000", "-00.000000", "12.500000"]
+    else:
+        angles = rng.uniform(-170, 170, (500, 6))
+        first = ["0", "-0", "-0.000000001", "180", "-180.0", "12.5"]
+    text = "%.6f" if same_width else "%.9g"
+    rows = [[text % v for v in q] + [f"{d:.5f}", "1"] for q, d in zip(angles, rng.uniform(66, 94, 500), strict=True)]
+    rows[1][:6] = first  # the first data row is read line by line, the rest by numpy
+    if mark == ",":
+        rows = [[f.replace(".", ",") for f in row] for row in rows]
+    header = separator.join([f"q{j}_{unit}" for j in range(1, 7)] + ["Dm", "plane"])
+    path = write(tmp_path, f"s{suffix}", "\n".join([header] + [separator.join(r) for r in rows]) + "\n")
+    kept, layouts = [], []
+    fast, layout = samples_module._TableReader._fast, samples_module._values_of_layout
+    monkeypatch.setattr(samples_module._TableReader, "_fast",
+                        lambda self, block, line: kept.append(fast(self, block, line)) or kept[-1])
+    monkeypatch.setattr(samples_module, "_values_of_layout", lambda *args: layouts.append(1) or layout(*args))
+    by_numpy = load_samples(path)
+    assert kept == [True] and len(layouts) == same_width
+    monkeypatch.setattr(samples_module._TableReader, "_fast", lambda self, block, line: False)
+    by_line = load_samples(path)
+    for name in ("joints", "distances", "planes", "rows", "lines"):
+        assert getattr(by_numpy, name).tobytes() == getattr(by_line, name).tobytes(), name
+    assert np.signbit(by_numpy.joints[1, 1]) and not np.signbit(by_numpy.joints[1, 0])
 
 
 @pytest.fixture(scope="module")
