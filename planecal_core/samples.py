@@ -94,18 +94,11 @@ class JointUnit(Enum):
         """The column name of 1-based `joint`: ``q2``, ``q2_deg``."""
         return f"q{joint}{self.suffix}"
 
-    @classmethod
-    def of_key(cls, key: str) -> JointUnit:
-        """The member of a `key` (``counts``, ``deg``, ``rad``)."""
-        for unit in cls:
-            if unit.key == key:
-                return unit
-        raise ValueError(f"unknown joint unit {key!r}")
-
 
 #: A joint column's name, lowered: ``q1`` .. ``q6`` with an optional unit suffix.
 _JOINT_COLUMN = re.compile(r"q([1-6])(_deg|_rad)?")
 _UNIT_OF_SUFFIX = {unit.suffix: unit for unit in JointUnit}
+
 #: Readings beyond a joint limit by more than this are typos, not poses (rad).
 LIMIT_MARGIN = np.radians(5.0)
 #: Bytes read and converted at a time (whole lines; a longer line is read whole).
@@ -284,7 +277,7 @@ class _Rows:
     """Data rows of one block: joints (counts, or angles in the file's unit), distances (mm, NaN in a pose file),
     1-based planes, rows, lines."""
 
-    counts: NDArray[np.int64] | NDArray[np.float64]
+    joints: NDArray[np.int64] | NDArray[np.float64]
     distances: NDArray[np.float64]
     planes: NDArray[np.intp]
     rows: NDArray[np.intp]
@@ -296,7 +289,7 @@ class _Rows:
             return cls(np.zeros((0, 6), dtype=float if unit.is_angle else np.int64), np.zeros(0),
                        *(np.zeros(0, dtype=np.intp),) * 3)
         return cls(*(np.concatenate([getattr(p, name) for p in parts]) for name in
-                     ("counts", "distances", "planes", "rows", "lines")))
+                     ("joints", "distances", "planes", "rows", "lines")))
 
 
 def _line_blocks(read: Callable[[int], bytes]) -> Iterator[bytes]:
@@ -388,7 +381,7 @@ class _TableReader:
         except UnicodeDecodeError as exc:
             line = first_line + block.count(b"\n", 0, exc.start)
             raise InputError(f"{self.path}:{line}: not a text {self.what} (invalid UTF-8)") from None
-        counts: list[list[int] | list[float]] = []
+        joints: list[list[int] | list[float]] = []
         distances: list[float] = []
         planes: list[int] = []
         rows: list[int] = []
@@ -404,18 +397,18 @@ class _TableReader:
                 continue
             self._ready = True
             self._data_row += 1
-            row_counts, dm, plane = self._row(fields, where)
+            row_joints, dm, plane = self._row(fields, where)
             if dm == 0.0:
                 self.bad_read_rows.append(self._data_row)
                 continue
-            counts.append(row_counts)
+            joints.append(row_joints)
             distances.append(dm)
             planes.append(plane)
             rows.append(self._data_row)
             lines.append(lineno)
         if rows:
             dtype = float if self.joint_unit.is_angle else np.int64
-            self._parts.append(_Rows(np.array(counts, dtype=dtype).reshape(-1, 6), np.array(distances, dtype=float),
+            self._parts.append(_Rows(np.array(joints, dtype=dtype).reshape(-1, 6), np.array(distances, dtype=float),
                                      np.array(planes, dtype=np.intp), np.array(rows, dtype=np.intp),
                                      np.array(lines, dtype=np.intp)))
 
@@ -487,16 +480,16 @@ class _TableReader:
         if len(fields) != len(self.fields):
             detail = " (q1 .. q6 plane)" if self.is_pose_file else ""
             raise InputError(f"{where}: expected {len(self.fields)} fields{detail}, got {len(fields)}")
-        counts: list[int] | list[float]
+        joints: list[int] | list[float]
         if self.joint_unit.is_angle:
-            counts = [_parse_angle(fields[col], where, col, self.joint_unit, self.is_csv) for col in range(6)]
+            joints = [_parse_angle(fields[col], where, col, self.joint_unit, self.is_csv) for col in range(6)]
         else:
-            counts = [_parse_count(fields[col], where, col) for col in range(6)]
+            joints = [_parse_count(fields[col], where, col) for col in range(6)]
         if self.is_pose_file:
-            return counts, float("nan"), _parse_plane(fields[6], where, 6, self.n_planes)
+            return joints, float("nan"), _parse_plane(fields[6], where, 6, self.n_planes)
         dm = _parse_distance(fields[6], where, 6, self.is_csv)
         plane = _parse_plane(fields[7], where, 7, self.n_planes) if self.has_plane else 1
-        return counts, dm, plane
+        return joints, dm, plane
 
     def _fast(self, block: bytes, first_line: int) -> bool:
         """Parse a block of plain data lines with numpy; False (nothing kept) for any other block.
@@ -622,12 +615,12 @@ class _TableReader:
             Joint angles in the file's unit (if any), then the distance in mm (but in a pose file).
         """
         n_lines = len(integers)
-        counts: NDArray[np.int64] | NDArray[np.float64]
+        joints: NDArray[np.int64] | NDArray[np.float64]
         if self.joint_unit.is_angle:
-            counts = decimals[:, :6]
+            joints = decimals[:, :6]
         else:
-            counts, integers = integers[:, :6], integers[:, 6:]
-            if np.any(counts < COUNT_MIN) or np.any(counts > COUNT_MAX):
+            joints, integers = integers[:, :6], integers[:, 6:]
+            if np.any(joints < COUNT_MIN) or np.any(joints > COUNT_MAX):
                 return False
         if self.has_plane:
             planes = integers[:, 0].astype(np.intp)
@@ -643,10 +636,10 @@ class _TableReader:
         if bad.any():
             self.bad_read_rows.extend(rows[bad].tolist())
             keep = ~bad
-            counts, distances, planes = counts[keep], distances[keep], planes[keep]
+            joints, distances, planes = joints[keep], distances[keep], planes[keep]
             rows, lines = rows[keep], lines[keep]
-        joints = np.ascontiguousarray(counts, dtype=float if self.joint_unit.is_angle else np.int64)
-        self._parts.append(_Rows(joints, distances, planes, rows, lines))
+        # Contiguous: a column slice of the block's table otherwise.
+        self._parts.append(_Rows(joints.copy(), distances, planes, rows, lines))
         return True
 
 
@@ -743,7 +736,7 @@ def _read_table(path: Path, what: str, n_planes: int | None, poses: bool) -> tup
 
 def _sample_set(reader: _TableReader, rows: _Rows, path: Path, profile: Profile | None) -> SampleSet:
     unit = reader.joint_unit
-    joints = rows.counts if unit.to_si is None else np.asarray(rows.counts, dtype=float) * unit.to_si
+    joints = rows.joints if unit.to_si is None else np.asarray(rows.joints, dtype=float) * unit.to_si
     samples = SampleSet(joints, rows.distances * 1e-3, rows.planes - 1, rows.rows, reader.bad_read_rows, [],
                         path, rows.lines, unit)
     if profile is not None and len(samples):
@@ -888,7 +881,7 @@ def load_poses(path: str | Path, profile: Profile) -> PoseSet:
     reader, rows = _read_table(path, "pose file", len(profile.planes), True)
     if not reader.is_pose_file:
         return _poses_of_samples(_sample_set(reader, rows, path, profile), path)
-    poses = PoseSet(cast("NDArray[np.int64]", rows.counts), rows.planes - 1, rows.lines, [], path)
+    poses = PoseSet(cast("NDArray[np.int64]", rows.joints), rows.planes - 1, rows.lines, [], path)
     beyond = _beyond_limits(poses.counts, JointUnit.COUNTS, profile)
     if beyond:
         i, message = beyond[0]
