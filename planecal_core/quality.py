@@ -178,7 +178,11 @@ def assess(result: CalibrationResult, profile: Profile | None = None) -> Quality
                 continue  # the degrees-of-freedom gate says it
             failed.append(Gate(GateKind.JOINT_STD, f"joint {j}: no standard deviation (no degrees of freedom)"))
         elif std > limit:
-            failed.append(Gate(GateKind.JOINT_STD, f"joint {j}: std {std:.3g} counts is above the limit of "
+            unit = result.joint_unit
+            # The limit is in counts; from angles the std is shown in their unit too (through the gain).
+            angle = ("" if unit.to_si is None else
+                     f" ({std / abs(float(result.profile.gain[j - 1])) / unit.to_si:.3g} {unit.key})")
+            failed.append(Gate(GateKind.JOINT_STD, f"joint {j}: std {std:.3g} counts{angle} is above the limit of "
                                                    f"{limit:g} counts ([calibration] max_std_counts)"))
     rms_mm, _ = result.residual_stats()
     if rms_mm > RMS_WARNING_FACTOR * EXPECTED_NOISE_MM:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from planecal_core import (
     JointUnit,
     SampleWriter,
     actuators_from_samples,
+    calibrate,
     joints_from_samples,
     load_poses,
     load_profile,
@@ -28,6 +30,7 @@ from planecal_core import (
 from planecal_core import samples as samples_module
 from planecal_core.cli import main
 from planecal_core.errors import InputError
+from planecal_core.quality import assess
 from tests.support.paths import EXAMPLE_SAMPLES, EXAMPLE_TRUTH, MC70
 
 ROW_DEG = ["10", "-20.5", "30", "-40", "50,25", "60"]
@@ -283,6 +286,17 @@ def test_the_analysis_of_angles_is_that_of_the_counts_without_zero_counts(tmp_pa
     from_counts, from_angles = (re.findall(pattern, out, re.M) for out in outputs)
     assert len(from_counts) == 12 and from_angles == from_counts
     assert "zero counts" in outputs[0] and "zero counts" not in outputs[1]
+
+
+def test_a_joint_std_above_the_limit_is_also_said_in_the_angle_unit(tmp_path, mc70, example):
+    path = tmp_path / "deg.txt"
+    angle_file(path, example, mc70, JointUnit.DEGREES)
+    result = calibrate(mc70, load_samples(path, mc70))
+    strict = replace(mc70, calibration=replace(mc70.calibration, max_std_counts=1.0))
+    messages = [g.message for g in assess(result, strict).failed]
+    std_deg = np.degrees(result.joint_offsets_std[1])
+    assert f"joint 2: std {result.encoder_zero_std[1]:.3g} counts ({std_deg:.3g} deg) is above the limit of 1 " \
+           "counts ([calibration] max_std_counts)" in messages, messages
 
 
 @pytest.mark.parametrize("body,message", [
