@@ -892,6 +892,10 @@ def load_poses(path: str | Path, profile: Profile) -> PoseSet:
 
 
 def _poses_of_samples(samples: SampleSet, path: Path) -> PoseSet:
+    unit = samples.joint_unit
+    if unit.is_angle:
+        raise InputError(f"{path}: holds {unit.noun} ({unit.column(1)} ..); poses are encoder counts (q1 ..), "
+                         "the robot moves in counts")
     if not len(samples):
         raise InputError(f"{path}: no poses in the file (no sample with a reading)")
     return PoseSet(samples.counts, samples.planes, samples.lines, list(samples.warnings), path)

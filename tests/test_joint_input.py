@@ -321,9 +321,27 @@ def test_poses_are_counts_an_angle_pose_or_sample_file_is_refused(tmp_path, mc70
                                          r"degrees"):
         load_poses(poses, mc70)
     samples = write(tmp_path, "samples.txt", "q1_rad q2_rad q3_rad q4_rad q5_rad q6_rad Dm\n0 0 0 0 0 0 80\n")
+    with pytest.raises(InputError, match=r"samples\.txt: holds joint angles in radians \(q1_rad \.\.\); poses are "
+                                         r"encoder counts \(q1 \.\.\), the robot moves in counts"):
+        load_poses(samples, mc70)
     with pytest.raises(InputError, match=r"samples\.txt: holds joint angles in radians \(q1_rad \.\.\), not "
                                          r"encoder counts"):
-        load_poses(samples, mc70)
+        load_samples(samples).counts  # noqa: B018 (the property raises)
+
+
+@pytest.mark.parametrize("command", [["plan", "{path}", "--profile", "{profile}", "--count", "5"],
+                                     ["compensate", "{path}", "--profile", "{profile}", "--nominal", "{profile}",
+                                      "--out", "{out}"],
+                                     ["simulate", "--profile", "{profile}", "--poses", "{path}", "--out", "{out}",
+                                      "--truth", "{out}.json"]])
+def test_commands_that_move_in_counts_refuse_a_file_of_angles_in_one_line(tmp_path, capsys, command):
+    path = write(tmp_path, "angles.txt", "q1_deg q2_deg q3_deg q4_deg q5_deg q6_deg Dm plane\n0 0 0 0 0 0 80 1\n")
+    args = [a.format(path=path, profile=MC70, out=tmp_path / "out.txt") for a in command]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err == (f"planecal {command[0]}: {path}: holds joint angles in degrees (q1_deg ..); poses are encoder "
+                   "counts (q1 ..), the robot moves in counts\n")
+    assert not (tmp_path / "out.txt").exists()
 
 
 def test_a_sampling_run_does_not_continue_a_file_of_angles(tmp_path):
