@@ -345,7 +345,8 @@ class BeamState:
         return np.einsum("ij,ij->i", self.n_tildes, self.beams)
 
 
-def _chunks(n: int, size: int | None = None) -> Iterator[slice]:
+def chunks(n: int, size: int | None = None) -> Iterator[slice]:
+    """Slices of at most `size` (default `CHUNK`) of `n` samples, in order."""
     size = CHUNK if size is None else size
     return (slice(start, min(start + size, n)) for start in range(0, n, size))
 
@@ -418,7 +419,7 @@ class SystemModel:
         """
         distances = np.empty(len(planes))
         J = np.empty((len(planes), self.layout.size)) if jacobian else None
-        for chunk in _chunks(len(planes)):
+        for chunk in chunks(len(planes)):
             g = self._geometry(x, actuators[chunk], planes[chunk])
             distances[chunk] = g.distances
             if J is not None:
@@ -457,7 +458,7 @@ class SystemModel:
         if state.jacobian is not None and np.array_equal(x, state.x) and np.array_equal(planes, state.planes):
             return state.jacobian
         J = np.empty((len(planes), self.layout.size))
-        for chunk in _chunks(len(planes)):
+        for chunk in chunks(len(planes)):
             g = self._geometry(x, state.actuators[chunk], planes[chunk])
             J[chunk] = self._jacobian_rows(x, g, planes[chunk]).T
         return J
@@ -472,12 +473,11 @@ class SystemModel:
             d = g.distances
             points = g.origins + d * g.beams
             Jt = np.empty((lay.size, m))
-            # w . ((p - a) x n~) = (p - a) . (n~ x w), per joint on (3, m) blocks.
+            # w . ((p - a) x n~) = (p - a) . (n~ x w), all six joints at once on (6, m) blocks.
             nx, ny, nz = g.n_tildes
-            dd_dq = np.empty((6, m))
-            for i in range(6):
-                (wx, wy, wz), (lx, ly, lz) = g.frames[i, 2], points - g.frames[i, 3]
-                dd_dq[i] = lx * (ny * wz - nz * wy) + ly * (nz * wx - nx * wz) + lz * (nx * wy - ny * wx)
+            wx, wy, wz = g.frames[:6, 2].transpose(1, 0, 2)
+            lx, ly, lz = (points - g.frames[:6, 3]).transpose(1, 0, 2)
+            dd_dq = lx * (ny * wz - nz * wy) + ly * (nz * wx - nx * wz) + lz * (nx * wy - ny * wx)
             dd_dq *= -inv_s
             joint_index = [j - 1 for j in lay.joints]
             Jt[: lay.n_joints] = self.coupling[:, joint_index].T @ dd_dq
@@ -489,49 +489,3 @@ class SystemModel:
             for k in range(lay.n_planes):
                 Jt[lay.plane(k)] = dd_dn if lay.n_planes == 1 else np.where(planes == k, dd_dn, 0.0)
         return Jt
-
-    def jacobian_factor(self, x: NDArray[np.float64], actuators: NDArray[np.float64], planes: NDArray[np.intp],
-                        residuals: NDArray[np.float64], used: NDArray[np.bool_] | None = None,
-                        ) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
-        """The Jacobian of the samples in use reduced to a square factor, without holding it (memory: size^2).
-
-        A QR factorisation accumulated chunk by chunk, ``J = Q R``: ``R^T R =
-        J^T J`` and ``R^T (Q^T r) = J^T r``, so `solver.Linearization.at`
-        gives the same steps, covariance and singular values from
-        ``(R, Q^T r)`` as from ``(J, r)`` (with its variance given, the
-        residual sum of squares over the degrees of freedom), and the
-        normal equations' squared condition number is never formed.
-
-        Parameters
-        ----------
-        x : ndarray, shape (size,)
-        actuators : ndarray, shape (n_samples, 6)
-        planes : ndarray, shape (n_samples,), int
-        residuals : ndarray, shape (n_samples,)
-            Measured minus predicted distances at `x`, m.
-        used : ndarray, shape (n_samples,), bool, optional
-            The samples to include (default all).
-
-        Returns
-        -------
-        R : ndarray, shape (size, size)
-            Upper triangular.
-        qtr : ndarray, shape (size,)
-            ``Q^T r``.
-        rss : float
-            ``r . r`` of the samples in use, m^2.
-        """
-        size = self.layout.size
-        factor = np.zeros((0, size + 1))
-        rss = 0.0
-        for chunk in _chunks(len(planes)):
-            keep = slice(None) if used is None else used[chunk]
-            rows = self._jacobian_rows(x, self._geometry(x, actuators[chunk][keep], planes[chunk][keep]),
-                                       planes[chunk][keep]).T
-            r = residuals[chunk][keep]
-            rss += float(r @ r)
-            # The R factor of [J r] so far and of this chunk's rows: its last column is Q^T r.
-            factor = np.asarray(np.linalg.qr(np.vstack([factor, np.column_stack([rows, r])]), mode="r"))
-        square = np.zeros((size + 1, size + 1))
-        square[: len(factor)] = factor
-        return square[:size, :size], square[:size, size], rss
