@@ -1,4 +1,4 @@
-"""Sample files: encoder counts and laser distances (seed 7.1.4).
+"""Sample files: joint readings and laser distances (seed 7.1.4).
 
 Two formats:
 
@@ -7,25 +7,34 @@ Two formats:
   ``.`` or ``,`` as decimal mark (the lab's LabVIEW wrote ``92,52``);
 * CSV (``.csv``): the same header comma-separated, ``.`` decimals.
 
+The joint columns say what the joints are (`JointUnit`): ``q1`` .. ``q6``
+encoder counts (the encoder model of the profile turns them into angles),
+``q1_deg`` .. ``q6_deg`` or ``q1_rad`` .. ``q6_rad`` joint angles as a
+controller reports them (the encoder model not applied). Column names are
+matched without regard to case; one header holds one kind of joint column.
+
 ``plane`` is a 1-based index into the profile's planes (default 1). Lines
 starting with ``#`` are comments. ``Dm = 0`` is a bad read (out of range).
-Distances are converted to metres on loading.
+Distances are converted to metres, degrees to radians, on loading.
 
 Fields are strict: a count is a plain ASCII integer (``-`` the only sign, no
 ``_``, no other script's digits) within the encoder's 32-bit signed range, a
 distance a finite ASCII decimal (an exponent allowed, ``nan``, ``inf`` and
-what overflows to them refused), a plane a positive ASCII integer. The first
+what overflows to them refused), a joint angle the same with a sign allowed,
+a plane a positive ASCII integer. The first
 field that is not is an `InputError` naming the file, the line and the
 column. A UTF-8 byte-order mark at the start of a file is skipped.
 
 Files are read in blocks of `BLOCK_BYTES`: each block of plain data lines
 (the form the sampling run writes) is checked and converted by numpy as a
-whole, any other block line by line, with the same result. Memory is that of
-the arrays, whatever the size of the file.
+whole, any other block line by line, with the same result. Memory is that
+of the arrays, whatever the size of the file.
 
 Pose files (`load_poses`, `save_poses`) list poses to sample, without
 readings: the header ``q1 q2 q3 q4 q5 q6 plane``, the same separators and
-comments (``planecal plan --out``, ``planecal sample --poses``).
+comments (``planecal plan --out``, ``planecal sample --poses``). Poses are
+encoder counts (the robot is moved in counts): a pose file, or a sample file
+read for its poses, with joint angles is refused.
 """
 
 from __future__ import annotations
@@ -40,7 +49,7 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
-from typing import TYPE_CHECKING, Self, SupportsInt
+from typing import TYPE_CHECKING, Self, SupportsInt, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,6 +65,40 @@ if TYPE_CHECKING:
 
 COLUMNS = ("q1", "q2", "q3", "q4", "q5", "q6", "Dm")
 POSE_COLUMNS = ("q1", "q2", "q3", "q4", "q5", "q6", "plane")
+
+
+class JointUnit(Enum):
+    """What a sample file's joint columns hold, named by their suffix (``q1``, ``q1_deg``, ``q1_rad``).
+
+    Each member carries its `key` (JSON, messages), the column `suffix`,
+    the `to_si` factor from the file's unit to radians (None for counts,
+    which go through the encoder model) and a `noun` for messages.
+    """
+
+    COUNTS = ("counts", "", None, "encoder counts")
+    DEGREES = ("deg", "_deg", np.pi / 180.0, "joint angles in degrees")
+    RADIANS = ("rad", "_rad", 1.0, "joint angles in radians")
+
+    def __init__(self, key: str, suffix: str, to_si: float | None, noun: str) -> None:
+        self.key = key
+        self.suffix = suffix
+        self.to_si = to_si
+        self.noun = noun
+
+    @property
+    def is_angle(self) -> bool:
+        """Joint angles (the encoder model not applied), not counts."""
+        return self.to_si is not None
+
+    def column(self, joint: int) -> str:
+        """The column name of 1-based `joint`: ``q2``, ``q2_deg``."""
+        return f"q{joint}{self.suffix}"
+
+
+#: A joint column's name, lowered: ``q1`` .. ``q6`` with an optional unit suffix.
+_JOINT_COLUMN = re.compile(r"q([1-6])(_deg|_rad)?")
+_UNIT_OF_SUFFIX = {unit.suffix: unit for unit in JointUnit}
+
 #: Readings beyond a joint limit by more than this are typos, not poses (rad).
 LIMIT_MARGIN = np.radians(5.0)
 #: Bytes read and converted at a time (whole lines; a longer line is read whole).
@@ -70,9 +113,14 @@ SHOWN_CHARS = 40
 class SampleSet:
     """Samples loaded from one file.
 
+    The joint readings are the file's: use `actuators_from_samples` or
+    `joints_from_samples` for what they are to the model, whatever their unit.
+
     Attributes
     ----------
-    counts : ndarray, shape (n_samples, 6), int64
+    joints : ndarray, shape (n_samples, 6)
+        Encoder counts (int64) when `joint_unit` is ``COUNTS``, else joint
+        angles in rad (float64; degrees are converted on loading).
     distances : ndarray, shape (n_samples,)
         Measured distances, m.
     planes : ndarray, shape (n_samples,), int
@@ -89,9 +137,11 @@ class SampleSet:
         1-based line of each sample in the file, for messages that name it
         (`where`). Samples made in memory without it get ``rows + 1``: the
         lines of a file with a one-line header and no comments.
+    joint_unit : JointUnit
+        What the file's joint columns hold (default counts).
     """
 
-    counts: NDArray[np.int64]
+    joints: NDArray[np.int64] | NDArray[np.float64]
     distances: NDArray[np.float64]
     planes: NDArray[np.intp]
     rows: NDArray[np.intp]
@@ -99,6 +149,7 @@ class SampleSet:
     warnings: list[str] = field(default_factory=list)
     path: Path | None = None
     lines: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    joint_unit: JointUnit = JointUnit.COUNTS
 
     def __post_init__(self) -> None:
         if len(self.lines) != len(self.rows):
@@ -108,6 +159,21 @@ class SampleSet:
 
     def __len__(self) -> int:
         return len(self.distances)
+
+    @property
+    def counts(self) -> NDArray[np.int64]:
+        """The encoder counts, shape (n_samples, 6), int64.
+
+        Raises
+        ------
+        InputError
+            For a file of joint angles, naming it: what needs counts (poses
+            to move to) cannot take it.
+        """
+        if self.joint_unit.is_angle:
+            raise InputError(f"{self.path}: holds {self.joint_unit.noun} (q1{self.joint_unit.suffix} ..), "
+                             "not encoder counts (q1 ..)")
+        return cast("NDArray[np.int64]", self.joints)
 
     @property
     def bad_reads(self) -> int:
@@ -121,8 +187,8 @@ class SampleSet:
     def subset(self, index: NDArray[np.intp] | NDArray[np.bool_]) -> SampleSet:
         """The samples at `index` (an integer array or boolean mask)."""
         return SampleSet(
-            self.counts[index], self.distances[index], self.planes[index], self.rows[index],
-            list(self.bad_read_rows), list(self.warnings), self.path, self.lines[index],
+            self.joints[index], self.distances[index], self.planes[index], self.rows[index],
+            list(self.bad_read_rows), list(self.warnings), self.path, self.lines[index], self.joint_unit,
         )
 
 
@@ -136,11 +202,14 @@ class _Field(Enum):
     """What a column of a sample or pose file holds."""
 
     COUNT = "count"
+    ANGLE = "angle"
     DISTANCE = "distance"
     PLANE = "plane"
 
 
 _COUNT_FIELDS = (_Field.COUNT,) * 6
+#: Fields read as decimals (the others are integers).
+_DECIMAL_FIELDS = (_Field.ANGLE, _Field.DISTANCE)
 #: ASCII whitespace: what the text format splits fields on and what is stripped around a line or a CSV field.
 _BLANKS = " \t\n\r\f\v"
 _BLANK_RUN = re.compile(r"[ \t\n\r\f\v]+")
@@ -170,6 +239,17 @@ def _parse_count(text: str, where: str, col: int) -> int:
     return value
 
 
+def _parse_angle(text: str, where: str, col: int, unit: JointUnit, is_csv: bool) -> float:
+    """Joint angle of a field, in the file's unit (degrees or radians)."""
+    name = f"column {col + 1} ({unit.column(col + 1)})"
+    if not (_DISTANCE_CSV if is_csv else _DISTANCE_TEXT).fullmatch(text):
+        raise InputError(f"{where}: {name}: expected a joint angle in {unit.key}, got {_shown(text)}")
+    angle = float(text if is_csv else text.replace(",", "."))
+    if not np.isfinite(angle):
+        raise InputError(f"{where}: {name}: expected a finite joint angle in {unit.key}, got {_shown(text)}")
+    return angle
+
+
 def _parse_plane(text: str, where: str, col: int, n_planes: int | None) -> int:
     """1-based plane number of a field, checked against `n_planes` (None: `PLANE_MAX`)."""
     limit = PLANE_MAX if n_planes is None else n_planes
@@ -194,20 +274,22 @@ def _parse_distance(text: str, where: str, col: int, is_csv: bool) -> float:
 
 @dataclass
 class _Rows:
-    """Data rows of one block: counts, distances (mm, NaN in a pose file), 1-based planes, rows, lines."""
+    """Data rows of one block: joints (counts, or angles in the file's unit), distances (mm, NaN in a pose file),
+    1-based planes, rows, lines."""
 
-    counts: NDArray[np.int64]
+    joints: NDArray[np.int64] | NDArray[np.float64]
     distances: NDArray[np.float64]
     planes: NDArray[np.intp]
     rows: NDArray[np.intp]
     lines: NDArray[np.intp]
 
     @classmethod
-    def concatenate(cls, parts: list[_Rows]) -> _Rows:
+    def concatenate(cls, parts: list[_Rows], unit: JointUnit) -> _Rows:
         if not parts:
-            return cls(np.zeros((0, 6), dtype=np.int64), np.zeros(0), *(np.zeros(0, dtype=np.intp),) * 3)
+            return cls(np.zeros((0, 6), dtype=float if unit.is_angle else np.int64), np.zeros(0),
+                       *(np.zeros(0, dtype=np.intp),) * 3)
         return cls(*(np.concatenate([getattr(p, name) for p in parts]) for name in
-                     ("counts", "distances", "planes", "rows", "lines")))
+                     ("joints", "distances", "planes", "rows", "lines")))
 
 
 def _line_blocks(read: Callable[[int], bytes]) -> Iterator[bytes]:
@@ -254,6 +336,7 @@ class _TableReader:
         self.accept_poses = poses
         #: The columns, once the header is read.
         self.fields: tuple[_Field, ...] | None = None
+        self.joint_unit = JointUnit.COUNTS
         self.is_pose_file = False
         self.has_plane = False
         self.bad_read_rows: list[int] = []
@@ -273,7 +356,7 @@ class _TableReader:
         if self.fields is None:
             expected = "'q1 q2 q3 q4 q5 q6 plane'" if self.accept_poses else "'q1 q2 q3 q4 q5 q6 Dm [plane]'"
             raise InputError(f"{self.path}: no header line {expected} found")
-        return _Rows.concatenate(self._parts)
+        return _Rows.concatenate(self._parts, self.joint_unit)
 
     # -- blocks --------------------------------------------------------------------------------------------
 
@@ -298,7 +381,7 @@ class _TableReader:
         except UnicodeDecodeError as exc:
             line = first_line + block.count(b"\n", 0, exc.start)
             raise InputError(f"{self.path}:{line}: not a text {self.what} (invalid UTF-8)") from None
-        counts: list[list[int]] = []
+        joints: list[list[int] | list[float]] = []
         distances: list[float] = []
         planes: list[int] = []
         rows: list[int] = []
@@ -314,17 +397,18 @@ class _TableReader:
                 continue
             self._ready = True
             self._data_row += 1
-            row_counts, dm, plane = self._row(fields, where)
+            row_joints, dm, plane = self._row(fields, where)
             if dm == 0.0:
                 self.bad_read_rows.append(self._data_row)
                 continue
-            counts.append(row_counts)
+            joints.append(row_joints)
             distances.append(dm)
             planes.append(plane)
             rows.append(self._data_row)
             lines.append(lineno)
         if rows:
-            self._parts.append(_Rows(np.array(counts, dtype=np.int64).reshape(-1, 6), np.array(distances, dtype=float),
+            dtype = float if self.joint_unit.is_angle else np.int64
+            self._parts.append(_Rows(np.array(joints, dtype=dtype).reshape(-1, 6), np.array(distances, dtype=float),
                                      np.array(planes, dtype=np.intp), np.array(rows, dtype=np.intp),
                                      np.array(lines, dtype=np.intp)))
 
@@ -338,33 +422,74 @@ class _TableReader:
 
     def _header(self, fields: list[str], where: str) -> None:
         lowered = [f.lower() for f in fields]
-        sample_columns = [c.lower() for c in COLUMNS]
-        if lowered[:7] == sample_columns and (len(fields) == 7 or (len(fields) == 8 and lowered[7] == "plane")):
+        unit = self._joint_unit_of(fields, lowered, where)
+        joint_columns = [unit.column(j) for j in range(1, 7)]
+        joint_fields = (_Field.ANGLE if unit.is_angle else _Field.COUNT,) * 6
+        if lowered[:7] == joint_columns + ["dm"] and (len(fields) == 7 or (len(fields) == 8 and lowered[7] == "plane")):
             self.has_plane = len(fields) == 8
-            self.fields = _COUNT_FIELDS + (_Field.DISTANCE,) + ((_Field.PLANE,) if self.has_plane else ())
+            self.joint_unit = unit
+            self.fields = joint_fields + (_Field.DISTANCE,) + ((_Field.PLANE,) if self.has_plane else ())
             return
-        if self.accept_poses and lowered == list(POSE_COLUMNS):
+        if self.accept_poses and lowered == joint_columns + ["plane"]:
+            if unit.is_angle:
+                raise InputError(f"{where}: a pose file lists encoder counts 'q1 q2 q3 q4 q5 q6 plane', not "
+                                 f"{unit.noun} ({fields[0]} ..)")
             self.is_pose_file = self.has_plane = True
             self.fields = _COUNT_FIELDS + (_Field.PLANE,)
             return
         got = _shown(" ".join(fields))
+        q = " ".join(joint_columns)
         if self.accept_poses:
             raise InputError(f"{where}: expected the header 'q1 q2 q3 q4 q5 q6 plane' (a pose file) or "
-                             f"'q1 q2 q3 q4 q5 q6 Dm [plane]' (a sample file), got {got}")
-        raise InputError(f"{where}: expected the header 'q1 q2 q3 q4 q5 q6 Dm [plane]', got {got}")
+                             f"'{q} Dm [plane]' (a sample file), got {got}")
+        raise InputError(f"{where}: expected the header '{q} Dm [plane]' (q1 .. encoder counts, q1_deg .. or "
+                         f"q1_rad .. joint angles), got {got}")
 
-    def _row(self, fields: list[str], where: str) -> tuple[list[int], float, int]:
-        """Counts, distance (mm; NaN in a pose file) and 1-based plane of one data row."""
+    def _joint_unit_of(self, fields: list[str], lowered: list[str], where: str) -> JointUnit:
+        """The unit of a header's joint columns (counts when it has none).
+
+        Raises
+        ------
+        InputError
+            A header (a line with a known column name) with a column of no
+            known name, or joint columns of two units: naming the column.
+        """
+        known = [name == "dm" or name == "plane" or _JOINT_COLUMN.fullmatch(name) is not None for name in lowered]
+        if any(known) and not all(known):
+            col = known.index(False)
+            raise InputError(f"{where}: column {col + 1}: unknown column {_shown(fields[col])} (known: q1 .. q6 "
+                             "encoder counts, q1_deg .. q6_deg or q1_rad .. q6_rad joint angles, Dm, plane)")
+        unit: JointUnit | None = None
+        first = 0
+        for col, name in enumerate(lowered):
+            match = _JOINT_COLUMN.fullmatch(name)
+            if match is None:
+                continue
+            this = _UNIT_OF_SUFFIX[match.group(2) or ""]
+            if unit is None:
+                unit, first = this, col
+            elif this is not unit:
+                raise InputError(f"{where}: column {col + 1} ({fields[col]}): {this.noun} in a header whose column "
+                                 f"{first + 1} ({fields[first]}) holds {unit.noun}; one file holds one kind")
+        return JointUnit.COUNTS if unit is None else unit
+
+    def _row(self, fields: list[str], where: str) -> tuple[list[int] | list[float], float, int]:
+        """Joints (counts, or angles in the file's unit), distance (mm; NaN in a pose file) and 1-based plane of
+        one data row."""
         assert self.fields is not None
         if len(fields) != len(self.fields):
             detail = " (q1 .. q6 plane)" if self.is_pose_file else ""
             raise InputError(f"{where}: expected {len(self.fields)} fields{detail}, got {len(fields)}")
-        counts = [_parse_count(fields[col], where, col) for col in range(6)]
+        joints: list[int] | list[float]
+        if self.joint_unit.is_angle:
+            joints = [_parse_angle(fields[col], where, col, self.joint_unit, self.is_csv) for col in range(6)]
+        else:
+            joints = [_parse_count(fields[col], where, col) for col in range(6)]
         if self.is_pose_file:
-            return counts, float("nan"), _parse_plane(fields[6], where, 6, self.n_planes)
+            return joints, float("nan"), _parse_plane(fields[6], where, 6, self.n_planes)
         dm = _parse_distance(fields[6], where, 6, self.is_csv)
         plane = _parse_plane(fields[7], where, 7, self.n_planes) if self.has_plane else 1
-        return counts, dm, plane
+        return joints, dm, plane
 
     def _fast(self, block: bytes, first_line: int) -> bool:
         """Parse a block of plain data lines with numpy; False (nothing kept) for any other block.
@@ -374,7 +499,8 @@ class _TableReader:
         it accepts `_slow` accepts with the same values: integers of up to 10
         digits and mantissas of up to 15 are exact in int64 and float64, and a
         distance ``M / 10**k`` of two exact doubles is the correctly rounded
-        value `float` gives.
+        value `float` gives; so is a joint angle, its sign applied to the
+        double (``-0`` is ``-0.0``, as `float` reads it).
         """
         assert self.fields is not None
         if not block.endswith(b"\n"):
@@ -396,22 +522,29 @@ class _TableReader:
                 fields = self._fields_in(a[:width], newlines[:1])
                 if fields is None:
                     return False
-                integers, distances = _values_of_layout(table, *fields, None if self.is_pose_file else 6)
-                return self._keep(integers, distances, first_line)
+                return self._keep(*_values_of_layout(table, *fields, self._decimal_cols), first_line)
         fields = self._fields_in(a, newlines)
         if fields is None:
             return False
         starts, ends, signed, frac_digits = fields
-        n_cols = len(self.fields)
-        integer_cols = [c for c, f in enumerate(self.fields) if f is not _Field.DISTANCE]
-        at = (np.arange(len(newlines))[:, None] * n_cols + integer_cols).ravel()
+        n_lines, n_cols = len(newlines), len(self.fields)
+        integer_cols = [c for c in range(n_cols) if c not in self._decimal_cols]
+        at = (np.arange(n_lines)[:, None] * n_cols + integer_cols).ravel()
         integers = _digit_values(a, starts[at], ends[at], 11)
         integers[signed[at]] *= -1
-        distances = None
-        if not self.is_pose_file:
-            k = frac_digits[6::n_cols]
-            distances = _digit_values(a, starts[6::n_cols], ends[6::n_cols], 16, k) / 10.0**k
-        return self._keep(integers.reshape(len(newlines), len(integer_cols)), distances, first_line)
+        at = (np.arange(n_lines)[:, None] * n_cols + self._decimal_cols).ravel()
+        k = frac_digits[at]
+        # Up to 15 digits, a mark and a sign.
+        decimals = _digit_values(a, starts[at], ends[at], 17, k) / 10.0**k
+        decimals[signed[at]] *= -1.0
+        return self._keep(integers.reshape(n_lines, len(integer_cols)),
+                          decimals.reshape(n_lines, len(self._decimal_cols)), first_line)
+
+    @property
+    def _decimal_cols(self) -> list[int]:
+        """The columns read as decimals: the joint angles, if any, and the distance."""
+        assert self.fields is not None
+        return [c for c, f in enumerate(self.fields) if f in _DECIMAL_FIELDS]
 
     def _fields_in(self, a: NDArray[np.uint8], newlines: NDArray[np.intp]) -> tuple[
             NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_], NDArray[np.intp]] | None:
@@ -428,8 +561,9 @@ class _TableReader:
         -------
         tuple of ndarray, each shape (n_lines * n_cols,), or None
             None unless every line has the header's fields, each of at most
-            10 digits (15 for a distance), a sign only before a count's digits
-            and a decimal mark only between a distance's.
+            10 digits (15 for a decimal: a joint angle or the distance), a sign
+            only before a joint's digits and a decimal mark only between a
+            decimal's.
         """
         assert self.fields is not None
         n_lines, n_cols = len(newlines), len(self.fields)
@@ -457,33 +591,44 @@ class _TableReader:
             return None
         signed = np.zeros(len(starts), dtype=bool)
         signed[minus_token] = True
-        # A decimal mark sits between digits, in the distance, once in it.
+        # A decimal mark sits between digits, in a decimal column, once in a field.
         marks = np.flatnonzero(self._classes[a] == _MARK)
         mark_token = np.searchsorted(starts, marks, side="right") - 1
-        distance_col = -1 if self.is_pose_file else 6
-        if not (np.all(digit[marks - 1]) and np.all(digit[marks + 1]) and np.all(mark_token % n_cols == distance_col)
-                and np.all(np.diff(mark_token) > 0)):
+        if not (np.all(digit[marks - 1]) and np.all(digit[marks + 1])
+                and np.all(np.isin(mark_token % n_cols, self._decimal_cols)) and np.all(np.diff(mark_token) > 0)):
             return None
         frac_digits = np.zeros(len(starts), dtype=np.intp)
         frac_digits[mark_token] = ends[mark_token] - marks
         digits = (ends - starts + 1 - signed - (frac_digits > 0)).reshape(n_lines, n_cols)
-        if not np.all(digits <= np.array([15 if f is _Field.DISTANCE else 10 for f in self.fields])):
+        if not np.all(digits <= np.array([15 if f in _DECIMAL_FIELDS else 10 for f in self.fields])):
             return None
         return starts, ends, signed, frac_digits
 
-    def _keep(self, integers: NDArray[np.int64], distances: NDArray[np.float64] | None, first_line: int) -> bool:
-        """Keep a block's rows (counts, plane; distances in mm) if in range; False (nothing kept) if not."""
+    def _keep(self, integers: NDArray[np.int64], decimals: NDArray[np.float64], first_line: int) -> bool:
+        """Keep a block's rows if in range; False (nothing kept) if not.
+
+        Parameters
+        ----------
+        integers : ndarray, shape (n_lines, n_integer_cols), int64
+            Counts (if any), then the plane (if any).
+        decimals : ndarray, shape (n_lines, n_decimal_cols)
+            Joint angles in the file's unit (if any), then the distance in mm (but in a pose file).
+        """
         n_lines = len(integers)
-        counts = integers[:, :6]
-        if np.any(counts < COUNT_MIN) or np.any(counts > COUNT_MAX):
-            return False
+        joints: NDArray[np.int64] | NDArray[np.float64]
+        if self.joint_unit.is_angle:
+            joints = decimals[:, :6]
+        else:
+            joints, integers = integers[:, :6], integers[:, 6:]
+            if np.any(joints < COUNT_MIN) or np.any(joints > COUNT_MAX):
+                return False
         if self.has_plane:
-            planes = integers[:, 6].astype(np.intp)
+            planes = integers[:, 0].astype(np.intp)
             if np.any(planes < 1) or np.any(planes > (PLANE_MAX if self.n_planes is None else self.n_planes)):
                 return False
         else:
             planes = np.ones(n_lines, dtype=np.intp)
-        distances = np.full(n_lines, np.nan) if distances is None else distances
+        distances = np.full(n_lines, np.nan) if self.is_pose_file else decimals[:, -1]
         rows = self._data_row + 1 + np.arange(n_lines, dtype=np.intp)
         lines = first_line + np.arange(n_lines, dtype=np.intp)
         self._data_row += n_lines
@@ -491,9 +636,10 @@ class _TableReader:
         if bad.any():
             self.bad_read_rows.extend(rows[bad].tolist())
             keep = ~bad
-            counts, distances, planes = counts[keep], distances[keep], planes[keep]
+            joints, distances, planes = joints[keep], distances[keep], planes[keep]
             rows, lines = rows[keep], lines[keep]
-        self._parts.append(_Rows(np.ascontiguousarray(counts), distances, planes, rows, lines))
+        # Contiguous: a column slice of the block's table otherwise.
+        self._parts.append(_Rows(joints.copy(), distances, planes, rows, lines))
         return True
 
 
@@ -512,9 +658,9 @@ def _byte_classes(is_csv: bool) -> NDArray[np.uint8]:
 
 
 def _values_of_layout(table: NDArray[np.uint8], starts: NDArray[np.intp], ends: NDArray[np.intp],
-                      signed: NDArray[np.bool_], frac_digits: NDArray[np.intp], distance_col: int | None) -> tuple[
-                          NDArray[np.int64], NDArray[np.float64] | None]:
-    """Integers and distances of lines that share one layout, from that of the first.
+                      signed: NDArray[np.bool_], frac_digits: NDArray[np.intp], decimal_cols: list[int]) -> tuple[
+                          NDArray[np.int64], NDArray[np.float64]]:
+    """Integers and decimals of lines that share one layout, from that of the first.
 
     Parameters
     ----------
@@ -522,29 +668,29 @@ def _values_of_layout(table: NDArray[np.uint8], starts: NDArray[np.intp], ends: 
         One line a row, every byte of the class of the first line's.
     starts, ends, signed, frac_digits : ndarray, shape (n_cols,)
         The first line's fields (`_TableReader._fields_in`).
-    distance_col : int or None
-        The column of the distance (None: a pose file's, without one).
+    decimal_cols : list of int
+        The columns read as decimals (joint angles, the distance).
 
     Returns
     -------
-    integers : ndarray, shape (n_lines, n_cols - 1 or n_cols), int64
-        Every column but the distance.
-    distances : ndarray, shape (n_lines,), or None
-        mm; None without `distance_col`.
+    integers : ndarray, shape (n_lines, n_cols - len(decimal_cols)), int64
+        Every other column.
+    decimals : ndarray, shape (n_lines, len(decimal_cols))
     """
-    integers = []
-    distances = None
-    n_cols = len(starts)
-    for col in range(n_cols):
+    n_lines = len(table)
+    integers = [np.zeros((n_lines, 0), dtype=np.int64)]
+    decimals = [np.zeros((n_lines, 0))]
+    for col in range(len(starts)):
         span = table[:, starts[col] : ends[col] + 1]
         digit = (span[0] >= 48) & (span[0] <= 57)
         places = (np.cumsum(digit[::-1])[::-1] - 1)[digit]
         value = (span[:, digit].astype(np.int64) - 48) @ _POWERS_OF_TEN[places]
-        if col == distance_col:
-            distances = value / 10.0 ** frac_digits[col]
+        if col in decimal_cols:
+            decimal = value / 10.0 ** frac_digits[col]
+            decimals.append((-decimal if signed[col] else decimal)[:, None])
         else:
-            integers.append(-value if signed[col] else value)
-    return np.stack(integers, axis=1), distances
+            integers.append((-value if signed[col] else value)[:, None])
+    return np.concatenate(integers, axis=1), np.concatenate(decimals, axis=1)
 
 
 def _digit_values(a: NDArray[np.uint8], starts: NDArray[np.intp], ends: NDArray[np.intp], width: int,
@@ -589,8 +735,10 @@ def _read_table(path: Path, what: str, n_planes: int | None, poses: bool) -> tup
 
 
 def _sample_set(reader: _TableReader, rows: _Rows, path: Path, profile: Profile | None) -> SampleSet:
-    samples = SampleSet(rows.counts, rows.distances * 1e-3, rows.planes - 1, rows.rows, reader.bad_read_rows, [],
-                        path, rows.lines)
+    unit = reader.joint_unit
+    joints = rows.joints if unit.to_si is None else np.asarray(rows.joints, dtype=float) * unit.to_si
+    samples = SampleSet(joints, rows.distances * 1e-3, rows.planes - 1, rows.rows, reader.bad_read_rows, [],
+                        path, rows.lines, unit)
     if profile is not None and len(samples):
         samples = _exclude_beyond_limits(samples, profile)
     return samples
@@ -629,8 +777,10 @@ def samples_from_text(text: str, path: str | Path, profile: Profile | None = Non
     return _sample_set(reader, rows, path, profile)
 
 
-def _beyond_limits(counts: NDArray[np.int64], profile: Profile) -> list[tuple[int, str]]:
-    """Rows of `counts` (shape (n, 6)) far outside the joint limits, each with a message of its first such joint.
+def _beyond_limits(joints: NDArray[np.int64] | NDArray[np.float64], unit: JointUnit,
+                   profile: Profile) -> list[tuple[int, str]]:
+    """Rows of `joints` (shape (n, 6), `SampleSet.joints`) far outside the joint limits, each with a message of
+    its first such joint.
 
     Returns
     -------
@@ -639,15 +789,20 @@ def _beyond_limits(counts: NDArray[np.int64], profile: Profile) -> list[tuple[in
     """
     found: list[tuple[int, str]] = []
     # In blocks of rows: the joint angles of millions of rows are never held at once.
-    for start in range(0, len(counts), _LIMIT_ROWS):
-        qs = joints_from_counts(counts[start : start + _LIMIT_ROWS], profile.zero, profile.gain, profile.coupling)
+    for start in range(0, len(joints), _LIMIT_ROWS):
+        block = joints[start : start + _LIMIT_ROWS]
+        qs = (np.asarray(block, dtype=float) if unit.is_angle else
+              joints_from_counts(block, profile.zero, profile.gain, profile.coupling))
         outside = (qs < profile.joint_limits[:, 0] - LIMIT_MARGIN) | (qs > profile.joint_limits[:, 1] + LIMIT_MARGIN)
         for i in np.flatnonzero(outside.any(axis=1)):
             j = int(np.flatnonzero(outside[i])[0])
             lo_deg, hi_deg = np.degrees(profile.joint_limits[j])
-            found.append((start + int(i), f"q{j + 1} = {counts[start + i, j]} counts is {np.degrees(qs[i, j]):.1f} "
-                                          f"deg, far outside joint {j + 1}'s limits [{lo_deg:g}, {hi_deg:g}] deg "
-                                          "(a typo?)"))
+            with np.errstate(over="ignore"):  # 1e308 rad is a finite reading, and a typo
+                deg = f"{np.degrees(qs[i, j]):.1f} deg"
+            reading = (f"{block[i, j]} counts is {deg}" if unit.to_si is None else
+                       deg if unit is JointUnit.DEGREES else f"{block[i, j]:g} rad is {deg}")
+            found.append((start + int(i), f"{unit.column(j + 1)} = {reading}, far outside joint {j + 1}'s limits "
+                                          f"[{lo_deg:g}, {hi_deg:g}] deg (a typo?)"))
     return found
 
 
@@ -655,7 +810,7 @@ _LIMIT_ROWS = 1 << 16
 
 
 def _exclude_beyond_limits(samples: SampleSet, profile: Profile) -> SampleSet:
-    beyond = _beyond_limits(samples.counts, profile)
+    beyond = _beyond_limits(samples.joints, samples.joint_unit, profile)
     if not beyond:
         return samples
     warnings = list(samples.warnings)
@@ -726,8 +881,8 @@ def load_poses(path: str | Path, profile: Profile) -> PoseSet:
     reader, rows = _read_table(path, "pose file", len(profile.planes), True)
     if not reader.is_pose_file:
         return _poses_of_samples(_sample_set(reader, rows, path, profile), path)
-    poses = PoseSet(rows.counts, rows.planes - 1, rows.lines, [], path)
-    beyond = _beyond_limits(poses.counts, profile)
+    poses = PoseSet(cast("NDArray[np.int64]", rows.joints), rows.planes - 1, rows.lines, [], path)
+    beyond = _beyond_limits(poses.counts, JointUnit.COUNTS, profile)
     if beyond:
         i, message = beyond[0]
         raise InputError(f"{poses.where(i)}: {message}")
@@ -737,6 +892,10 @@ def load_poses(path: str | Path, profile: Profile) -> PoseSet:
 
 
 def _poses_of_samples(samples: SampleSet, path: Path) -> PoseSet:
+    unit = samples.joint_unit
+    if unit.is_angle:
+        raise InputError(f"{path}: holds {unit.noun} ({unit.column(1)} ..); poses are encoder counts (q1 ..), "
+                         "the robot moves in counts")
     if not len(samples):
         raise InputError(f"{path}: no poses in the file (no sample with a reading)")
     return PoseSet(samples.counts, samples.planes, samples.lines, list(samples.warnings), path)
@@ -842,6 +1001,9 @@ class SampleWriter:
             if exists:
                 self._mend_last_line(self._fd)
                 existing = load_samples(self.path)
+                if existing.joint_unit.is_angle:
+                    raise InputError(f"{self.path}: holds {existing.joint_unit.noun}; a sampling run writes encoder "
+                                     "counts and cannot continue it")
                 self.rows_before = len(existing) + existing.bad_reads
                 self.with_plane = self._has_plane_column()
         except BaseException:

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from . import model as model_module
 from .errors import FitError, InputError
-from .model import Parameter, ParameterKind, SystemModel, actuators_from_counts, chunks
+from .model import Parameter, ParameterKind, SystemModel, actuators_from_samples, chunks
 
 if TYPE_CHECKING:
     from .model import BeamState
@@ -887,6 +887,6 @@ def fit_samples(
             f"but the profile has {n_planes} plane(s)"
         )
     model = SystemModel.from_profile(profile, joints)
-    actuators = actuators_from_counts(samples.counts, profile.zero, profile.gain)
+    actuators = actuators_from_samples(samples, profile)
     fit = identify(model, model.initial_parameters(profile), actuators, samples.distances, samples.planes, options)
     return model, fit
