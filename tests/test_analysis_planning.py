@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+from contextlib import nullcontext
 
 import numpy as np
 import pytest
@@ -145,3 +146,39 @@ def test_docs_figures_planned_against_random_on_three_layouts(mc70, mc70_3planes
             assert c.simulated_planned[0] * 1.5 < c.simulated_random[0]
             random_q2[name, n] = c.simulated_random[0]
     assert random_q2["three plates, two low near the base", 50] < random_q2["one plate", 50]
+
+
+def test_a_plan_to_targets_takes_the_fewest_poses_that_meet_them(mc70, one_plane_pool):
+    _, candidates = one_plane_pool
+    targets = {2: 0.13e-3, 3: 0.045e-3}
+    plan = plan_poses(mc70, candidates.counts, candidates.planes, 500, noise=LASER_NOISE * 10, targets=targets)
+    assert plan.identifiability.joint(2).std_rad <= targets[2] and plan.identifiability.joint(3).std_rad <= targets[3]
+    assert 50 < len(plan.index) < 250
+    # One pose fewer of the same design misses a target.
+    with pytest.raises(InputError, match=r"short of its target"):
+        plan_poses(mc70, candidates.counts, candidates.planes, len(plan.index) - 1, noise=LASER_NOISE * 10,
+                   targets=targets)
+    # The weights steer the design to the joint the targets ask most of.
+    unweighted = plan_poses(mc70, candidates.counts, candidates.planes, len(plan.index), noise=LASER_NOISE * 10)
+    assert unweighted.identifiability.joint(3).std_rad > plan.identifiability.joint(3).std_rad
+    with pytest.raises(InputError, match="a target for joint 1, which is not calibrated or not identifiable"):
+        plan_poses(mc70, candidates.counts, candidates.planes, 100, targets={1: 1e-3})
+
+
+def test_cli_plan_to_targets(tmp_path, mc70, one_plane_pool, capsys):
+    _, candidates = one_plane_pool
+    path = write_samples(tmp_path / "pool.txt", candidates)
+    out = tmp_path / "poses.txt"
+    argv = ["plan", str(path), "--profile", str(MC70), "--noise-mm", "0.02", "--json"]
+    assert main([*argv, "--target-mrad", "2=0.13,3=0.045", "--out", str(out)]) == 0
+    data = json.loads(capsys.readouterr().out)
+    std = {p["joint"]: p["std_mrad"] for p in data["identifiability"]["joints"]}
+    assert std[2] <= 0.13 and std[3] <= 0.045 and len(load_poses(out, mc70).counts) == data["count"] < 250
+    for bad, where in ((["--target-mrad", "2=0"], "argument --target-mrad: expected joint=mrad pairs"),
+                       (["--target-mrad", "2=0.1,2=0.2"], "argument --target-mrad: expected distinct joints"),
+                       ([], "--count: give the number of poses to choose, or --target-mrad"),
+                       (["--target-mrad", "2=0.001"], "--count 500: planning: 500 of the candidates determine")):
+        with pytest.raises(SystemExit) if bad and "argument" in where else nullcontext():
+            status = main([*argv, *bad])
+            assert status == 2
+        assert where in capsys.readouterr().err

@@ -19,7 +19,7 @@ criterion is the same for every subset.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
@@ -69,29 +69,51 @@ class PosePlan:
                 "identifiability": self.identifiability.to_dict()}
 
 
-def _scaled_pool(profile: Profile, counts: NDArray[np.int64], planes: NDArray[np.intp],
-                 joints: Sequence[int] | None) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+@dataclass(frozen=True, eq=False)
+class _Pool:
     """The candidates' Jacobian of the identifiable parameters, columns scaled by their RMS.
 
-    Returns
-    -------
+    Attributes
+    ----------
     Js : ndarray, shape (n_candidates, n_free)
     joint_columns : ndarray, shape (n_free_joints,), int
         The columns of `Js` that are joint offsets.
+    joints : tuple of int
+        Their 1-based joints.
+    joint_scale : ndarray, shape (n_free_joints,)
+        Their scale (1/rad): a scaled variance over its square is rad^2.
     """
+
+    Js: NDArray[np.float64]
+    joint_columns: NDArray[np.intp]
+    joints: tuple[int, ...]
+    joint_scale: NDArray[np.float64]
+
+
+def _scaled_pool(profile: Profile, counts: NDArray[np.int64], planes: NDArray[np.intp],
+                 joints: Sequence[int] | None) -> _Pool:
     model = SystemModel.from_profile(profile, joints)
     x = model.initial_parameters(profile)
     J = pose_jacobian(model, x, actuators_from_counts(counts, profile.zero, profile.gain), planes)
     free, _ = find_unidentifiable(J, model.layout.parameters)
     J = J[:, free]
     scale = np.sqrt(np.mean(J**2, axis=0))
-    joint_columns = np.flatnonzero(model.layout.mask(ParameterKind.JOINT_OFFSET)[free])
-    return J / scale, joint_columns
+    is_joint = model.layout.mask(ParameterKind.JOINT_OFFSET)
+    joint_columns = np.flatnonzero(is_joint[free])
+    free_joints = tuple(j for j, keep in zip(model.layout.joints, free[is_joint], strict=True) if keep)
+    return _Pool(J / scale, joint_columns, free_joints, scale[joint_columns])
 
 
 def plan_poses(profile: Profile, counts: ArrayLike, planes: ArrayLike, n: int, joints: Sequence[int] | None = None,
-               criterion: str = "joints", noise: float | None = None) -> PosePlan:
-    """Choose `n` poses from candidates to maximize the identifiability.
+               criterion: str = "joints", noise: float | None = None,
+               targets: Mapping[int, float] | None = None) -> PosePlan:
+    """Choose `n` poses from candidates to maximize the identifiability, or the fewest that meet `targets`.
+
+    With `targets`, the variance of each joint offset counts relative to its
+    target's square (an A-optimal design on ``var_j / target_j^2``), and the
+    greedy choice stops at the first count, from twice the parameters (the
+    quality gates' degrees of freedom) up to `n`, whose predicted 1-sigma
+    (at `noise`) meets every target.
 
     Parameters
     ----------
@@ -101,25 +123,49 @@ def plan_poses(profile: Profile, counts: ArrayLike, planes: ArrayLike, n: int, j
     planes : ndarray, shape (n_candidates,), int
         0-based plate each candidate measures.
     n : int
+        Poses to choose; with `targets`, at the most.
     joints : sequence of int, optional
     criterion : {"joints", "d"}
     noise : float, optional
         Reading noise for the plan's predicted precision, m.
+    targets : mapping of int to float, optional
+        1-sigma wanted of calibrated joints' offsets (1-based joint: rad);
+        criterion ``"joints"`` only.
 
     Returns
     -------
     PosePlan
+
+    Raises
+    ------
+    InputError
+        A count the candidates cannot give, a target for a joint not
+        calibrated or not identifiable, or targets `n` poses do not meet.
     """
     if criterion not in CRITERIA:
         raise InputError(f"planning: expected a criterion of {', '.join(CRITERIA)}, got {criterion!r}")
     counts = np.asarray(counts)
     planes = np.asarray(planes, dtype=int)
+    noise = DEFAULT_NOISE if noise is None else noise
     if not 0 < n <= len(counts):
         raise InputError(f"planning: expected between 1 and {len(counts)} poses (the candidates), got {n}")
-    Js, joint_columns = _scaled_pool(profile, counts, planes, joints)
+    pool = _scaled_pool(profile, counts, planes, joints)
+    Js, joint_columns = pool.Js, pool.joint_columns
     m = Js.shape[1]
     if n <= m:
         raise InputError(f"planning: {n} poses cannot determine {m} parameters; plan more poses")
+    weights = np.ones(len(joint_columns))
+    wanted = None
+    if targets is not None:
+        if criterion != "joints":
+            raise InputError("planning: targets go with the criterion 'joints'")
+        unknown = sorted(set(targets) - set(pool.joints))
+        if unknown:
+            raise InputError(f"planning: a target for joint {unknown[0]}, which is not calibrated or not "
+                             f"identifiable from these candidates (joints {', '.join(map(str, pool.joints))})")
+        # A joint without a target keeps weight 1 and no limit.
+        wanted = np.array([targets.get(j, np.inf) for j in pool.joints])
+        weights = np.where(np.isfinite(wanted), 1.0 / (pool.joint_scale * wanted) ** 2, 1.0)
     inverse = np.eye(m) / RIDGE
     free = np.ones(len(Js), dtype=bool)
     chosen = []
@@ -129,16 +175,27 @@ def plan_poses(profile: Profile, counts: ArrayLike, planes: ArrayLike, n: int, j
         if criterion == "d" or step < 2 * m:
             gain = leverage  # det(M + j j^T) = det(M) (1 + j^T M^-1 j)
         else:
-            gain = np.sum(projected[:, joint_columns] ** 2, axis=1) / (1.0 + leverage)
+            gain = (projected[:, joint_columns] ** 2 @ weights) / (1.0 + leverage)
         gain[~free] = -np.inf
         best = int(np.argmax(gain))
         chosen.append(best)
         free[best] = False
         u = projected[best]
         inverse -= np.outer(u, u) / (1.0 + leverage[best])
+        if wanted is not None and step + 1 >= 2 * m:
+            std = np.sqrt(np.diag(inverse)[joint_columns]) / pool.joint_scale * noise
+            if np.all(std <= wanted):
+                break
     index = np.array(chosen)
-    summary = identifiability(profile, counts[index], planes[index], joints,
-                              noise=DEFAULT_NOISE if noise is None else noise)
+    summary = identifiability(profile, counts[index], planes[index], joints, noise=noise)
+    if targets is not None:
+        short = [p for p in summary.joints
+                 if p.joint in targets and (p.std_rad is None or p.std_rad > targets[p.joint])]
+        if short:
+            p = short[0]
+            raise InputError(f"planning: {len(index)} of the candidates determine joint {p.joint} to "
+                             f"{(p.std_rad or np.inf) * 1e3:.3g} mrad, short of its target "
+                             f"{targets[p.joint] * 1e3:.3g} mrad; give more candidates or plan more poses")
     return PosePlan(index, counts[index], planes[index], criterion, summary)
 
 

@@ -9,6 +9,7 @@ import sys
 import numpy as np
 
 from ..analysis.planning import CRITERIA, compare_designs
+from ..errors import InputError
 from ..samples import load_poses, save_poses
 from ..truth import CellTruth, check_truth, load_truth
 from ..workflows import PlanRequest, open_profile, options, plan_candidates
@@ -20,7 +21,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p = sub.add_parser("plan", help="choose N sample poses from candidates to determine the offsets best")
     p.add_argument("candidates", help="candidate poses: a sample file or a pose file (q1..q6 plane)")
     p.add_argument("--profile", required=True, help="robot and cell profile (TOML), or a packaged one by name")
-    p.add_argument("--count", type=positive_int, required=True, metavar="N", help="poses to choose")
+    p.add_argument("--count", type=positive_int, metavar="N",
+                   help="poses to choose; with --target-mrad, at the most (default: all the candidates)")
+    p.add_argument("--target-mrad", type=arg(options.std_targets_mrad), metavar="J=MRAD,...",
+                   help="the fewest poses whose predicted 1-sigma meets these, e.g. 2=0.15,3=0.05,4=0.05,5=0.05")
     p.add_argument("--out", metavar="POSES.txt", help="write the chosen poses (q1..q6 plane)")
     p.add_argument("--criterion", choices=CRITERIA, default="joints",
                    help="joints: smallest joint offset variance (default); d: D-optimal on all parameters")
@@ -38,27 +42,31 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 def run(args: argparse.Namespace) -> int:
     """Plan, and compare with random poses on the truth of ``--compare``; the exit status."""
+    if args.count is None and args.target_mrad is None:
+        raise InputError("--count: give the number of poses to choose, or --target-mrad")
     refuse_existing(args, args.out)
     profile = open_profile(args.profile)
     candidates = load_poses(args.candidates, profile)
     for warning in candidates.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     counts, planes = candidates.counts, candidates.planes
+    count = len(counts) if args.count is None else args.count
+    targets = None if args.target_mrad is None else {j: mrad * 1e-3 for j, mrad in args.target_mrad.items()}
     truth: CellTruth | None = None
     if args.compare:
         truth = load_truth(args.compare)
         check_truth(truth, profile, args.compare)
-    planned = plan_candidates(profile, counts, planes, PlanRequest(args.count, args.criterion, args.noise_mm * 1e-3,
-                                                                   args.joints))
+    planned = plan_candidates(profile, counts, planes, PlanRequest(count, args.criterion, args.noise_mm * 1e-3,
+                                                                   args.joints, targets))
     plan = planned.chosen
     if args.out:
         save_poses(args.out, planned.counts, planned.planes,
-                   comments=[f"{args.count} poses planned ({args.criterion}) from {args.candidates}, in the order "
-                             "that moves the robot least from the calibration position"],
+                   comments=[f"{len(planned.order)} poses planned ({args.criterion}) from {args.candidates}, in the "
+                             "order that moves the robot least from the calibration position"],
                    overwrite=args.overwrite)
     comparison = None
     if truth is not None:
-        comparison = compare_designs(profile, truth, counts, planes, args.count, args.repeats,
+        comparison = compare_designs(profile, truth, counts, planes, len(planned.order), args.repeats,
                                      np.random.default_rng(args.seed), args.noise_mm * 1e-3, args.joints,
                                      args.criterion)
     if args.json:
@@ -68,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
         return 0
     per_plane = np.bincount(plan.planes, minlength=len(profile.planes))
-    print(f"{args.count} of {len(counts)} candidates chosen ({args.criterion}); per plane "
+    print(f"{len(planned.order)} of {len(counts)} candidates chosen ({args.criterion}); per plane "
           f"{', '.join(map(str, per_plane))}")
     print("\n".join(plan.identifiability.summary_lines()))
     print("\n".join(planned.lines()))

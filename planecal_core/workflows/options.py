@@ -126,6 +126,28 @@ def joint_list(text: str) -> tuple[int, ...]:
     return joints
 
 
+def std_targets_mrad(text: str) -> dict[int, float]:
+    """``2=0.15,3=0.05`` as 1-based joint -> wanted 1-sigma of its offset, mrad (positive, finite).
+
+    Raises
+    ------
+    OptionError
+    """
+    expected = f"joint=mrad pairs like 2=0.15,3=0.05, got {text!r}"
+    targets: dict[int, float] = {}
+    for item in text.split(","):
+        joint, equals, value = item.partition("=")
+        try:
+            j = _integers(joint.strip())
+            mrad = positive_float(value.strip())
+        except (ValueError, OptionError):
+            raise OptionError(f"expected {expected}") from None
+        if not equals or len(j) != 1 or not 1 <= j[0] <= 6 or j[0] in targets:
+            raise OptionError(f"expected distinct joints from 1 to 6 in {expected}")
+        targets[j[0]] = mrad
+    return targets
+
+
 def subset_sizes(text: str) -> tuple[int, ...] | None:
     """``30,50,100`` as a tuple of positive subset sizes; ``auto`` as None (chosen from the pool).
 
@@ -147,6 +169,6 @@ def subset_sizes(text: str) -> tuple[int, ...] | None:
 __all__ = [
     "AUTO", "Number", "OptionError", "baud", "bootstrap", "fixed_distance_mm", "gauge_length_mm", "holdout_share",
     "improvement_limit", "joint_list", "local_port", "max_iterations", "noise_mm", "nonneg_float", "nonneg_int",
-    "outlier_sigma", "outlier_threshold", "positive_float", "positive_int", "repeats", "rt_port",
+    "outlier_sigma", "outlier_threshold", "positive_float", "positive_int", "repeats", "rt_port", "std_targets_mrad",
     "samples_per_plane", "seed", "subset_sizes",
 ]

@@ -24,7 +24,7 @@ from ..sampling.ordering import order_poses
 from ..sampling.planner import Plan, PlanKind, RobotPosition, calibration_counts, plan_path
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Mapping, Sequence
 
     from ..profile import Profile
 
@@ -43,12 +43,16 @@ class PlanRequest:
         Reading noise for the predicted precision, m.
     joints : tuple of int or None
         1-based joints to calibrate (None: the profile's).
+    targets : mapping of int to float, or None
+        1-sigma wanted of joints' offsets (1-based joint: rad): the fewest
+        poses, up to `count`, that meet them (`analysis.planning.plan_poses`).
     """
 
     count: int
     criterion: str = "joints"
     noise: float = DEFAULT_NOISE
     joints: tuple[int, ...] | None = None
+    targets: Mapping[int, float] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,13 +126,13 @@ def plan_candidates(profile: Profile, counts: NDArray[np.int64], planes: NDArray
     Raises
     ------
     InputError
-        A count the candidates cannot give, naming ``--count``.
+        A count the candidates cannot give, or targets they cannot meet, naming ``--count``.
     PlanningError
         No calibration position, or none of the poses can be visited.
     """
     try:
         chosen = plan_poses(profile, counts, planes, request.count, request.joints, request.criterion,
-                            noise=request.noise)
+                            noise=request.noise, targets=request.targets)
     except InputError as exc:
         # The criterion is one of the choices: what the plan refuses is the number of poses.
         raise InputError(f"--count {request.count}: {exc}") from None
