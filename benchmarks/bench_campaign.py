@@ -53,7 +53,7 @@ from tests.support.paths import MC70_3PLANES
 TARGET_MRAD = {2: 0.15, 3: 0.05, 4: 0.05, 5: 0.05}
 JOINTS = tuple(TARGET_MRAD)
 #: Random poses per plate: the longest random run, and the planning pool.
-RANDOM_PER_PLATE = 400
+RANDOM_PER_PLATE = 500
 POOL_PER_PLATE = 600
 TARGET_RATIO = 3.0
 Z_LIMIT = 4.0
@@ -125,12 +125,12 @@ def random_campaign(profile: Profile, folder: Path, seed: int) -> tuple[Campaign
 
     c = smallest(1, RANDOM_PER_PLATE, lambda c: predicted(profile, counts[first(c)], planes[first(c)], noise))
     start = RobotPosition(calibration_counts(profile), np.zeros(6, dtype=np.int64))
-    while c is not None and c <= RANDOM_PER_PLATE:
+    while c is not None:
         std = confirmed(profile, run.truth, samples.subset(first(c)[samples.rows - 1]))
         if std is not None:
             path = plan_path(profile, start, PlanKind.POSES, poses=(counts[first(c)], planes[first(c)]))
             return Campaign(len(path), path.duration_s, std), noise
-        c = int(np.ceil(1.1 * c))
+        c = None if c == RANDOM_PER_PLATE else min(int(np.ceil(1.1 * c)), RANDOM_PER_PLATE)
     raise SystemExit(f"seed {seed}: {RANDOM_PER_PLATE} random poses per plate do not meet the targets; raise it")
 
 

@@ -159,6 +159,11 @@ class CalibrationResult(Fit):
         return tuple(int(row) for row in self.samples.rows[~self.used])
 
     @property
+    def outlier_lines(self) -> tuple[int, ...]:
+        """1-based lines of the sample file eliminated as outliers: what an editor and the file's errors count."""
+        return tuple(int(line) for line in self.samples.lines[~self.used])
+
+    @property
     def bad_reads(self) -> int:
         return self.samples.bad_reads
 
@@ -238,6 +243,7 @@ class CalibrationResult(Fit):
             "dof": self.dof,
             "bad_reads": self.bad_reads,
             "outliers": list(self.outlier_rows),
+            "outlier_lines": list(self.outlier_lines),
             "out_of_range": list(self.out_of_range_rows),
             "warnings": list(self.warnings),
             "iterations": self.iterations,
@@ -302,15 +308,6 @@ def calibrate(
                              layout=model.layout, options=options, out_of_range_rows=out_of_range)
 
 
-def _where(samples: SampleSet, i: int) -> str:
-    """``file:line`` of sample `i` (its data row where the set has no line numbers)."""
-    # The loader's line numbers (SampleSet.lines) come with its streaming rewrite; until then, data rows.
-    lines = getattr(samples, "lines", None)
-    if lines is not None:
-        return f"{samples.path}:{int(lines[i])}"
-    return f"{samples.path}: data row {int(samples.rows[i])}"
-
-
 def within_range(samples: SampleSet, profile: Profile) -> tuple[SampleSet, tuple[int, ...]]:
     """The samples whose reading lies within the sensor's range; the others named in its warnings.
 
@@ -331,7 +328,7 @@ def within_range(samples: SampleSet, profile: Profile) -> tuple[SampleSet, tuple
         return samples, ()
     warnings = list(samples.warnings)
     for i in np.flatnonzero(outside):
-        warnings.append(f"{_where(samples, int(i))}: Dm = {samples.distances[i] * 1e3:g} mm is outside the sensor's "
+        warnings.append(f"{samples.where(int(i))}: Dm = {samples.distances[i] * 1e3:g} mm is outside the sensor's "
                         f"range [{lo * 1e3:g}, {hi * 1e3:g}] mm (sensor.range_mm); row excluded")
     kept = samples.subset(~outside)
     kept.warnings = warnings

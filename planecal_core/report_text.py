@@ -106,7 +106,8 @@ def calibration_tables(result: CalibrationResult) -> str:
         lines.append("")
         lines += [f"not identifiable: {u.message()}" for u in result.unidentifiable]
     if result.outlier_rows:
-        lines.append(f"outlier rows: {', '.join(map(str, result.outlier_rows))}")
+        lines.append(f"outliers at lines {', '.join(map(str, result.outlier_lines))} of "
+                     f"{result.samples.path or 'the samples'} (data rows {', '.join(map(str, result.outlier_rows))})")
     if result.out_of_range_rows:
         lines.append(f"rows out of the sensor's range: {', '.join(map(str, result.out_of_range_rows))}")
     return "\n".join(lines)

@@ -68,9 +68,16 @@ def example_with_outlier(tmp_path):
     return path
 
 
-def test_outlier_rows_count_data_rows_not_lines(tmp_path):
-    run = planecal("calibrate", example_with_outlier(tmp_path), "--profile", PROFILE, "--json")
-    assert json.loads(run.stdout)["outliers"] == [7]
+def test_outliers_are_named_by_data_row_and_by_file_line(tmp_path):
+    path = example_with_outlier(tmp_path)
+    run = planecal("calibrate", path, "--profile", PROFILE, "--json")
+    # Data row 7 is file line 10: the header and two comment lines come first.
+    line = 1 + [i for i, text in enumerate(path.read_text().splitlines()) if text[:1].isdigit()][6]
+    assert line == 10
+    data = json.loads(run.stdout)
+    assert data["outliers"] == [7] and data["outlier_lines"] == [line]
+    text = planecal("calibrate", path, "--profile", PROFILE).stdout
+    assert f"outliers at lines {line} of {path} (data rows 7)" in text
 
 
 @pytest.mark.parametrize(
