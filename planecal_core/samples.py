@@ -921,10 +921,35 @@ def save_poses(path: str | Path, counts: Iterable[Iterable[SupportsInt]], planes
     InputError
         When the file exists (and `overwrite` is False) or cannot be written.
     """
-    sep = "," if Path(path).suffix.lower() == ".csv" else "\t"
-    text = sep.join(POSE_COLUMNS) + "\n" + "".join(f"# {c}\n" for c in comments)
-    text += "".join(sep.join([str(int(c)) for c in row] + [str(int(k) + 1)]) + "\n" for row, k in zip(counts, planes))
+    text = pose_file_text(counts, planes, Path(path).suffix.lower() == ".csv", comments)
     atomic_write(path, text, what="pose file", overwrite=overwrite)
+
+
+def pose_file_text(counts: Iterable[Iterable[SupportsInt]], planes: Iterable[SupportsInt], is_csv: bool = False,
+                   comments: Iterable[str] = (), row_comments: Iterable[str] | None = None) -> str:
+    """The text of a pose file (`save_poses`).
+
+    Parameters
+    ----------
+    counts : ndarray, shape (n_poses, 6), int
+    planes : ndarray, shape (n_poses,), int
+        0-based; written 1-based.
+    is_csv : bool
+        Comma-separated (else tab-separated).
+    comments : list of str
+        Lines written as ``# ...`` after the header.
+    row_comments : list of str, optional
+        One per pose, written as ``# ...`` before its row.
+
+    Returns
+    -------
+    str
+    """
+    sep = "," if is_csv else "\t"
+    rows = [sep.join([str(int(c)) for c in row] + [str(int(k) + 1)]) + "\n" for row, k in zip(counts, planes)]
+    if row_comments is not None:
+        rows = [f"# {c}\n{row}" for c, row in zip(row_comments, rows, strict=True)]
+    return sep.join(POSE_COLUMNS) + "\n" + "".join(f"# {c}\n" for c in comments) + "".join(rows)
 
 
 def format_row(counts: Iterable[SupportsInt], distance_mm: float | None, plane: int | None = None,

@@ -27,7 +27,7 @@ from scipy.spatial.transform import Rotation
 from ..encoder import counts_from_joints, joints_from_counts
 from ..files import atomic_write
 from ..kinematics import flange2base_transforms, geometric_jacobians
-from ..samples import POSE_COLUMNS, load_poses
+from ..samples import load_poses, pose_file_text
 
 if TYPE_CHECKING:
     from ..profile import Profile
@@ -346,20 +346,17 @@ class Compensation:
 
     def file_text(self, is_csv: bool = False) -> str:
         """The corrected pose file: a pose file (CSV with `is_csv`) whose comments give each row's remaining error."""
-        sep = "," if is_csv else "\t"
         r = self.request
-        out = [sep.join(POSE_COLUMNS),
-               f"# planecal compensate: {r.targets} for {r.calibrated.path or 'the calibrated profile'}, "
-               f"taught with {r.nominal.path or 'the nominal profile'}",
-               "# before each row: its target's line, the remaining predicted flange error (position mm, "
-               "orientation mrad), the error with zero offsets alone, and its status"]
         position, orientation = _norms(self.written)
         zero_position, zero_orientation = _norms(self.zero_only)
-        for i in range(len(self.counts)):
-            out.append(f"# line {self.poses.lines[i]}: {position[i]:.6f} mm {orientation[i]:.6f} mrad; zero offsets "
-                       f"alone {zero_position[i]:.6f} mm {zero_orientation[i]:.6f} mrad; {self.status(i)}")
-            out.append(sep.join([str(int(c)) for c in self.counts[i]] + [str(int(self.poses.planes[i]) + 1)]))
-        return "\n".join(out) + "\n"
+        return pose_file_text(self.counts, self.poses.planes, is_csv, [
+            f"planecal compensate: {r.targets} for {r.calibrated.path or 'the calibrated profile'}, "
+            f"taught with {r.nominal.path or 'the nominal profile'}",
+            "before each row: its target's line, the remaining predicted flange error (position mm, orientation "
+            "mrad), the error with zero offsets alone, and its status"], [
+            f"line {self.poses.lines[i]}: {position[i]:.6f} mm {orientation[i]:.6f} mrad; zero offsets alone "
+            f"{zero_position[i]:.6f} mm {zero_orientation[i]:.6f} mrad; {self.status(i)}"
+            for i in range(len(self.counts))])
 
 
 def compensate(request: CompensateRequest, poses: PoseSet) -> Compensation:
