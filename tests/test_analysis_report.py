@@ -94,3 +94,33 @@ def test_cli_report_unwritable_output_is_one_line(tmp_path, capsys):
                  "--no-subsets"]) == 2
     err = capsys.readouterr().err.strip()
     assert "cannot write report" in err and "\n" not in err
+
+
+@pytest.mark.parametrize("rows,reason", [
+    # One pose read 120 times "converged" with a std of 8e-13 mrad, reported as counts to enter.
+    (lambda data: [data[0]] * 120, "119 of the 120 samples in use repeat another row exactly"),
+    (lambda data: data[:12], "12 samples for 12 free parameters"),
+])
+def test_cli_report_of_a_result_not_accepted_says_so_and_exits_1(tmp_path, capsys, rows, reason):
+    lines = EXAMPLE_SAMPLES.read_text().splitlines()
+    data = [line for line in lines if line[:1].isdigit()]
+    samples = tmp_path / "s.txt"
+    samples.write_text("\n".join([lines[0], *rows(data)]) + "\n")
+    out = tmp_path / "r.md"
+    assert main(["report", str(samples), "--profile", PROFILE, "--out", str(out), "--no-subsets"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith(f"planecal report: result not accepted: {reason}")
+    assert err[-1].endswith("; the report says why")
+    text = out.read_text()  # written all the same: it shows why
+    assert "## Zero references to enter into the controller" not in text
+    assert "## Zero references: do NOT enter them into the controller" in text
+    assert "- quality: failed\n" in text and f"\n- {reason}" in text
+    saved = json.loads(out.with_suffix(".json").read_text())["calibration"]
+    assert not saved["success"] and saved["quality"]["status"] == "failed"
+
+
+def test_the_report_of_an_accepted_result_gives_its_quality(tmp_path, capsys):
+    out = tmp_path / "r.md"
+    assert main(["report", EXAMPLE, "--profile", PROFILE, "--out", str(out), "--no-subsets"]) == 0
+    assert "planecal report" not in capsys.readouterr().err
+    assert "- quality: ok\n\n## Zero references to enter into the controller" in out.read_text()

@@ -126,8 +126,15 @@ def render_markdown(data: dict[str, Any]) -> str:
            f"{data['data']['samples_used']} used, {len(cal['outliers'])} outlier(s), "
            f"{data['data']['bad_reads']} bad read(s); per plane {data['data']['per_plane']}",
            f"- calibrated joints: {', '.join(map(str, cal['joints']))}",
-           f"- solver: {cal['reason']} after {cal['iterations']} iteration(s)", ""]
-    out += ["## Zero references to enter into the controller", ""]
+           f"- solver: {cal['reason']} after {cal['iterations']} iteration(s)",
+           f"- quality: {cal['quality']['status']}", ""]
+    if cal["success"]:
+        out += ["## Zero references to enter into the controller", ""]
+    else:
+        # The numbers go into a robot controller: a report of a result that is not accepted says so first.
+        why = cal["quality"]["failed"] or [cal["reason"]]
+        out += ["## Zero references: do NOT enter them into the controller", "",
+                "The result is not accepted:", ""] + [f"- {w}" for w in why] + [""]
     out += _table(["joint", "old", "new", "rounded", "hex", "std (counts)"],
                   [[f"q{z['joint']}", f"{z['old']:.0f}", f"{z['new']:.3f}", z["rounded"], z["hex"],
                     _num(z["std_counts"], ".2f")] for z in cal["zero_table"]])

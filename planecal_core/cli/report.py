@@ -43,7 +43,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def run(args: argparse.Namespace) -> int:
-    """Build the report, write both files; the exit status."""
+    """Build the report, write both files; the exit status (1 for a calibration that is not accepted)."""
     refuse_existing(args, args.out, report_json_path(args.out, args.json))
     calibration = CalibrateRequest(open_profile(args.profile), args.samples, args.joints)
     report = build_report(ReportRequest(calibration, None if args.no_subsets else subset_spec(args), args.holdout,
@@ -52,4 +52,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"warning: {warning}", file=sys.stderr)
     markdown, data = write_report(report, args.out, args.json, overwrite=args.overwrite)
     print(f"report written to {markdown} and {data}")
+    if not report.calibration.accepted:
+        print(f"planecal report: {report.calibration.refusal()}; the report says why", file=sys.stderr)
+        return 1
     return 0
