@@ -292,3 +292,35 @@ def test_the_saved_profile_keeps_matrix_rows_on_one_line_and_no_float_noise(tmp_
     assert "joint_limits_deg = [\n    [-165.0, 165.0],\n" in text
     # Float noise is a run of 0s or 9s before a last digit: 125.00000000000001, 0.30000000000000004.
     assert not re.search(r"\d\.\d*(0{8,}|9{8,})\d", text), re.search(r".*(0{8,}|9{8,}).*", text)
+
+
+def test_a_save_cut_short_by_a_file_size_limit_leaves_the_profile_whole(tmp_path):
+    # `ulimit -f 1` while --save-profile replaced the profile it read: the profile was left as 1,024 bytes of
+    # invalid TOML. Written through a temporary file and a rename, the old one stays, comments and all.
+    import resource
+
+    mine = tmp_path / "mine.toml"
+    mine.write_text("# my notes\n" + PROFILE.read_text())
+    before = mine.read_bytes()
+    assert len(before) > 2048
+
+    def limit_file_size():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1024, 1024))
+
+    run = subprocess.run([sys.executable, "-m", "planecal_core.cli", "calibrate", str(EXAMPLE), "--profile",
+                          str(mine), "--save-profile", str(mine), "--overwrite"], capture_output=True, text=True,
+                         cwd=ROOT, timeout=60, preexec_fn=limit_file_size)
+    assert run.returncode == 2, run.stderr
+    assert run.stderr.strip() == f"planecal calibrate: {mine}: cannot write profile: File too large"
+    assert mine.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.toml"]
+
+
+def test_an_outlier_threshold_that_removes_every_sample_is_one_line_and_status_1(tmp_path):
+    # --outlier-sigma 1e-10 removed every sample, then a ValueError's traceback.
+    out = tmp_path / "never.toml"
+    run = planecal("calibrate", EXAMPLE, "--profile", PROFILE, "--outlier-sigma", "1e-10", "--save-profile", out)
+    assert run.returncode == 1 and run.stdout == ""
+    assert run.stderr.strip() == ("planecal calibrate: outlier elimination left 0 samples, too few for 12 parameters; "
+                                  "raise the outlier threshold or take more samples")
+    assert not out.exists()

@@ -271,3 +271,37 @@ def test_the_library_writers_refuse_an_existing_file_without_overwrite(tmp_path,
         save_truth(make_truth(mc70, 2), truth)
     assert load_truth(truth).seed == 1
     assert os.stat(truth).st_mode & 0o777 == 0o644
+
+
+@pytest.mark.parametrize("command", ["calibrate", "analyze", "validate", "report", "plan", "sample --resume",
+                                     "sample --poses", "simulate --poses", "compensate"])
+def test_a_count_of_2_63_is_one_line_in_every_command_that_reads_counts(tmp_path, capsys, monkeypatch, command):
+    # A count of 2**63 or more was an OverflowError's traceback in every command that reads samples or poses.
+    from planecal_core.workflows import sampling as sampling_workflow
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the cell was opened")
+
+    monkeypatch.setattr(sampling_workflow, "open_cell", refuse)
+    samples, poses = tmp_path / "s.txt", tmp_path / "poses.txt"
+    rows = [line for line in EXAMPLE_SAMPLES.read_text().splitlines() if line[:1].isdigit()][:30]
+    samples.write_text("q1\tq2\tq3\tq4\tq5\tq6\tDm\tplane\n" + "\n".join(rows[:20]) + f"\n{2**63}\t"
+                       + "\t".join(rows[20].split("\t")[1:]) + "\n" + "\n".join(rows[21:]) + "\n")
+    poses.write_text(f"q1\tq2\tq3\tq4\tq5\tq6\tplane\n8388608\t{2**63}\t8388608\t8388608\t8388608\t8388608\t1\n")
+    argv = {
+        "calibrate": ["calibrate", samples], "analyze": ["analyze", samples], "validate": ["validate", samples],
+        "report": ["report", samples, "--out", tmp_path / "r.md"], "plan": ["plan", samples, "--count", "3"],
+        "sample --resume": ["sample", "--count", "40", "--out", samples, "--resume", "--sim", "1"],
+        "sample --poses": ["sample", "--poses", poses, "--out", tmp_path / "new.txt", "--sim", "1"],
+        "simulate --poses": ["simulate", "--poses", poses, "--out", tmp_path / "new.txt", "--truth",
+                             tmp_path / "t.json"],
+        "compensate": ["compensate", poses, "--nominal", "nachi_mc70", "--out", tmp_path / "c.txt"],
+    }[command]
+    before = samples.read_bytes()
+    error = one_line_error(*run([*argv, "--profile", "nachi_mc70"], capsys)[::2])
+    reads_poses = command in ("sample --poses", "simulate --poses", "compensate")
+    where, column = (f"{poses}:2", "column 2 (q2)") if reads_poses else (f"{samples}:22", "column 1 (q1)")
+    assert error.endswith(f"{where}: {column}: encoder count '{2**63}' is outside the encoder's 32-bit range "
+                          "-2147483648 to 2147483647"), error
+    assert samples.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["poses.txt", "s.txt"]  # nothing written
