@@ -10,9 +10,10 @@ from planecal_core import SampleWriter, load_samples
 from planecal_core.cli import main
 from planecal_core.errors import InputError
 from planecal_core.hal import CellSpec
+from planecal_core.sampling import MAX_RANDOM_POSES, RobotPosition, plan_path
 from planecal_core.workflows import PoseRequest, SamplingRequest, SessionEventKind, check_sampling, start_sampling
 from planecal_core.workflows import sampling as sampling_workflow
-from tests.support.paths import MC70
+from tests.support.paths import MC70, MC70_3PLANES
 
 HOME = "8388608\t8388608\t8388608\t8388608\t8388608\t8388608"
 FAST = 0.001
@@ -75,6 +76,26 @@ def test_a_negative_seed_is_refused_before_the_cell_opens(no_motion, mc70, tmp_p
 def test_a_fixed_distance_out_of_the_sensors_range_is_refused_before_the_cell_opens(no_motion, tmp_path, capsys):
     assert sample(tmp_path / "run.txt", "--fixed-distance", "200") == 2
     assert "fixed distance: expected 0 (random) or 65 to 95 mm, got 200" in one_line(capsys)
+
+
+def test_more_random_poses_than_one_run_plans_are_refused_before_the_cell_opens(no_motion, tmp_path, capsys):
+    # --count 10**12 was planned after the move to the calibration position, until the memory ran out (24 GB).
+    assert sample(tmp_path / "run.txt", "--count", str(10**12)) == 2
+    assert one_line(capsys) == (f"planecal sample: count: {10**12} samples are more than the 10000 random poses one "
+                                "run plans; sample fewer")
+    # Within the bound per plate, beyond it over three.
+    assert main(["sample", "--profile", str(MC70_3PLANES), "--count", "4000", "--sim", "5", "--out",
+                 str(tmp_path / "run.txt")]) == 2
+    assert one_line(capsys) == ("planecal sample: count: 4000 samples on each of 3 plates are more than the 10000 "
+                                "random poses one run plans; sample fewer, or the plates in turn (--planes)")
+    assert not (tmp_path / "run.txt").exists()
+
+
+def test_the_planner_refuses_more_random_poses_than_it_plans(mc70):
+    position = RobotPosition(np.rint(mc70.zero).astype(np.int64), np.zeros(6, dtype=np.int64))
+    assert MAX_RANDOM_POSES == 10_000
+    with pytest.raises(InputError, match=r"^count: 10001 samples are more than the 10000 random poses one run plans"):
+        plan_path(mc70, position, "samples", count=10_001)
 
 
 def test_a_resumed_file_that_is_not_a_sample_file_is_refused_before_the_cell_opens(no_motion, tmp_path, capsys):

@@ -60,6 +60,7 @@ from ..hal.cell import Cell, ConnectionState
 from .laser_read import LaserRead, ReadReason, stable_read
 from .planner import (
     KINDS,
+    MAX_RANDOM_POSES,
     GivenPoses,
     Plan,
     PlanKind,
@@ -69,6 +70,7 @@ from .planner import (
     SkippedPose,
     calibration_joints,
     check_fixed_distance,
+    check_pose_count,
     distance_bias_mm,
     parse_planes,
     plan_path,
@@ -129,6 +131,7 @@ def plan_for_cell(cell: Cell, kind: PlanKind | str, **options: Unpack[PlanOption
 __all__ = [
     "DWELL_CYCLES",
     "KINDS",
+    "MAX_RANDOM_POSES",
     "ConnectionState",
     "GivenPoses",
     "LaserRead",
@@ -148,6 +151,7 @@ __all__ = [
     "SkippedPose",
     "calibration_joints",
     "check_fixed_distance",
+    "check_pose_count",
     "distance_bias_mm",
     "measure_distance_bias",
     "parse_planes",

@@ -42,6 +42,10 @@ class PlanKind(StrEnum):
 KINDS = tuple(PlanKind)
 #: Attempts per wanted sample before a plan gives up.
 ATTEMPTS_PER_SAMPLE = 60
+#: Random poses one run plans at most, over all its plates. The whole path is planned before the robot
+#: moves (about 14 KB of steps and 10 ms a pose): 10,000 poses are some 140 MB and 11 hours of sampling,
+#: while --count 10**12 filled the memory (24 GB) after the move to the calibration position.
+MAX_RANDOM_POSES = 10_000
 #: Given poses: their counts, shape (n_poses, 6), int, and their 0-based planes, shape (n_poses,), int.
 GivenPoses = tuple[ArrayLike, ArrayLike]
 
@@ -286,6 +290,22 @@ class PlanOptions(TypedDict, total=False):
     poses: GivenPoses | None
 
 
+def check_pose_count(count: int | None, n_planes: int) -> None:
+    """A number of random samples per plate that one run can plan: at least 1, at most `MAX_RANDOM_POSES` in all.
+
+    Raises
+    ------
+    InputError
+    """
+    if count is None or count < 1:
+        raise InputError(f"count: expected a positive number of samples per plane, got {count}")
+    if count * n_planes > MAX_RANDOM_POSES:
+        plates, turn = (f" on each of {n_planes} plates", ", or the plates in turn (--planes)") if n_planes > 1 \
+            else ("", "")
+        raise InputError(f"count: {count} samples{plates} are more than the {MAX_RANDOM_POSES} random poses one run "
+                         f"plans; sample fewer{turn}")
+
+
 def check_fixed_distance(profile: Profile, fixed_distance_mm: float) -> None:
     """A fixed sampling distance is 0 (random) or within the sensor's range.
 
@@ -388,8 +408,7 @@ def plan_path(profile: Profile, position: RobotPosition, kind: PlanKind | str, c
             raise InputError("poses: a plan of given poses needs the poses")
         _visit_poses(plan, profile, poses, planes, skip, q_now, collisions, add, distance_bias_mm)
         return plan
-    if count < 1:
-        raise InputError(f"count: expected a positive number of samples, got {count}")
+    check_pose_count(count, len(planes))
     check_fixed_distance(profile, fixed_distance_mm)
     cone = settings.cone_deg if random_orientation else 0.0
     generator = PoseGenerator(profile, rng, cone, fixed_distance_mm)

@@ -43,6 +43,7 @@ from ..sampling import (
     SampleRow,
     SamplingRun,
     check_fixed_distance,
+    check_pose_count,
     measure_distance_bias,
     parse_planes,
     plan_path,
@@ -151,8 +152,7 @@ def check_poses(profile: Profile, request: PoseRequest) -> CheckedPoses:
     """
     planes = parse_planes(request.planes, len(profile.planes))
     if request.poses is None:
-        if request.count is None or request.count < 1:
-            raise InputError(f"count: expected a positive number of samples per plane, got {request.count}")
+        check_pose_count(request.count, len(planes))
         check_fixed_distance(profile, request.fixed_distance_mm)
         return CheckedPoses(request, tuple(planes))
     if request.seed is not None:
