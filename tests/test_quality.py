@@ -122,3 +122,18 @@ def test_no_variance_without_degrees_of_freedom():
     J = rng.normal(size=(4, 4))
     assert np.isnan(Linearization.at(J, rng.normal(size=4)).variance)
     assert np.isfinite(Linearization.at(J[:, :3], rng.normal(size=4)).std).all()
+
+
+def test_a_condition_number_above_the_limit_only_warns(mc70, monkeypatch):
+    from planecal_core import quality
+
+    _, samples = _data(mc70, 210, 80)
+    result = calibrate(mc70, samples)
+    condition = result.condition_number
+    assert 1 < condition < quality.CONDITION_WARNING and result.quality.status is QualityStatus.OK
+    monkeypatch.setattr(quality, "CONDITION_WARNING", condition / 2)
+    found = assess(result)
+    assert kinds(found.warnings) == {GateKind.CONDITION_NUMBER} and found.passed
+    assert found.warnings[0].message.startswith(f"condition number {condition:.3g} of the scaled Jacobian is above ")
+    monkeypatch.setattr(quality, "CONDITION_WARNING", condition * 2)
+    assert assess(result).status is QualityStatus.OK
