@@ -182,8 +182,7 @@ def test_an_existing_file_is_not_overwritten_without_overwrite(tmp_path, profile
     out = tmp_path / "corrected.txt"
     out.write_text("keep me\n")
     assert cli(targets, calibrated, out) == 2
-    assert capsys.readouterr().err.strip() == (f"planecal compensate: {out}: file exists (overwrite it explicitly, "
-                                               "or choose another name)")
+    assert capsys.readouterr().err.strip() == f"planecal compensate: {out}: file exists (use --overwrite to replace it)"
     assert out.read_text() == "keep me\n"
     assert cli(targets, calibrated, out, "--overwrite") == 0
     assert load_poses(out, profiles["geometric"]).counts.shape == profiles["targets"].shape
@@ -250,3 +249,20 @@ def test_bad_input_exits_2_with_one_line(tmp_path, profiles, capsys):
         main(["compensate", str(missing), "--profile", str(calibrated), "--out", "x.txt"])
     assert stop.value.code == 2
     assert "the following arguments are required: --nominal" in capsys.readouterr().err
+
+
+def test_a_failed_write_leaves_the_old_corrected_file_whole(tmp_path, profiles, capsys, monkeypatch):
+    from planecal_core import files
+
+    def failing_fsync(fd):
+        raise OSError(28, "No space left on device")
+
+    targets, calibrated = write_files(tmp_path, profiles)
+    out = tmp_path / "corrected.txt"
+    out.write_text("keep me\n")
+    monkeypatch.setattr(files.os, "fsync", failing_fsync)
+    assert cli(targets, calibrated, out, "--overwrite") == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1] == (
+        f"planecal compensate: {out}: cannot write corrected pose file: No space left on device")
+    assert out.read_text() == "keep me\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["calibrated.toml", "corrected.txt", "targets.txt"]

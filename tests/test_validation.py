@@ -20,7 +20,7 @@ from planecal_core.cli import main
 from planecal_core.errors import InputError
 from planecal_core.profile import MAX_NESTING, MAX_PLANES, profile_from_dict
 from planecal_core.schema import Range
-from planecal_core.sim import make_truth
+from planecal_core.sim import make_truth, simulate_samples
 from planecal_core.truth import save_truth
 from tests.support.paths import EXAMPLE_SAMPLES, MC70
 
@@ -242,7 +242,7 @@ def failing_fsync(fd):
     raise OSError(28, "No space left on device")
 
 
-@pytest.mark.parametrize("what", ["poses", "truth", "report"])
+@pytest.mark.parametrize("what", ["poses", "truth", "report", "samples"])
 def test_a_failed_write_leaves_the_old_file_whole(tmp_path, monkeypatch, mc70, what, capsys):
     target = tmp_path / ("out.json" if what == "truth" else "out.txt")
     target.write_text("the old file\n")
@@ -252,6 +252,8 @@ def test_a_failed_write_leaves_the_old_file_whole(tmp_path, monkeypatch, mc70, w
             save_poses(target, [[1, 2, 3, 4, 5, 6]], [0], overwrite=True)
         elif what == "truth":
             save_truth(make_truth(mc70, 1), target, overwrite=True)
+        elif what == "samples":  # planecal simulate's sample file
+            simulate_samples(mc70, 2, target, overwrite=True)
         else:
             code, _, err = run(["report", EXAMPLE_SAMPLES, "--profile", "nachi_mc70", "--out", target, "--no-subsets",
                                 "--overwrite"], capsys)

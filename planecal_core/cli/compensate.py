@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..files import dumps_json
 from ..workflows import CompensateRequest, compensate_file, open_profile, write_corrected
+from ._args import add_overwrite, refuse_existing
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -18,7 +19,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--profile", required=True, help="the calibrated profile (TOML), or a packaged one by name")
     p.add_argument("--nominal", required=True, help="the profile the targets were taught with")
     p.add_argument("--out", type=Path, required=True, metavar="CORRECTED", help="corrected pose file to write")
-    p.add_argument("--overwrite", action="store_true", help="replace CORRECTED if it exists")
+    add_overwrite(p)
     p.add_argument("--force", action="store_true",
                    help="write CORRECTED even with rows not compensated or outside the joint limits")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
@@ -27,6 +28,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 def run(args: argparse.Namespace) -> int:
     """Compensate, write CORRECTED unless a row is flagged (or with --force); the exit status."""
+    refuse_existing(args, args.out)  # before any work, naming the option that would allow it
     compensation = compensate_file(CompensateRequest(args.targets, open_profile(args.profile),
                                                      open_profile(args.nominal)))
     flagged = bool(compensation.flagged.any())
