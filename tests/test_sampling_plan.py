@@ -169,6 +169,21 @@ def test_several_planes_are_visited_in_turn(profile):
     assert [t.plane for t in resumed.targets] == [1, 1]
 
 
+def test_a_resumed_random_plan_does_not_take_the_first_runs_poses_again(profile):
+    # Stopped after 2 of 4 samples and resumed with the same seed, the run took poses 1 and 2 again
+    # (and never pose 3 and 4): the file held two poses twice.
+    position = RobotPosition(start_counts(profile), np.zeros(6, int))
+    first = plan_path(profile, position, "samples", count=4, seed=4)
+    resumed = plan_path(profile, position, "samples", count=4, seed=4, skip=2)
+    assert len(resumed.targets) == 2
+    taken = [t.counts for t in first.targets[:2]]
+    for target in resumed.targets:
+        assert min(np.abs(target.counts - c).max() for c in taken) > 1000
+    # The same resumed plan for the same seed and skip: a resumed run is reproducible.
+    again = plan_path(profile, position, "samples", count=4, seed=4, skip=2)
+    np.testing.assert_array_equal([t.counts for t in again.targets], [t.counts for t in resumed.targets])
+
+
 def test_plans_that_cannot_be_made_are_planning_errors_not_input_errors(profile):
     data = _profile_dict(profile)
     data["sampling"].pop("calibration_position_deg")

@@ -344,7 +344,9 @@ def plan_path(profile: Profile, position: RobotPosition, kind: PlanKind | str, c
     seed : int, sequence of int, or None
     skip : int
         Samples already taken (a resumed file): the first `skip` of the
-        sequence plane by plane are left out; of given poses, the first
+        sequence plane by plane are left out, and the random poses of the
+        rest are drawn from the seed and `skip` (not the poses the
+        interrupted run took first, again); of given poses, the first
         `skip` that a run from the same start reaches (the poses it skipped
         do not count).
     distance_bias_mm : float
@@ -410,6 +412,10 @@ def plan_path(profile: Profile, position: RobotPosition, kind: PlanKind | str, c
         return plan
     check_pose_count(count, len(planes))
     check_fixed_distance(profile, fixed_distance_mm)
+    if skip and seed is not None:
+        # A resumed run draws from a stream of its own: the seed of the run it continues would choose that
+        # run's first poses again, and the file would hold them twice.
+        rng = np.random.default_rng([*([seed] if isinstance(seed, int) else seed), skip])
     cone = settings.cone_deg if random_orientation else 0.0
     generator = PoseGenerator(profile, rng, cone, fixed_distance_mm)
     sequence = [k for k in planes for _ in range(count)][skip:]
