@@ -174,6 +174,20 @@ def test_a_run_that_never_samples_leaves_no_file(mc70, tmp_path):
     assert session.outcome().stopped and not out.exists()
 
 
+def test_ctrl_c_before_the_first_sample_says_no_file_was_written(tmp_path, capsys, monkeypatch):
+    from planecal_core.cli import sample as sample_cli
+
+    def interrupted(session):
+        raise KeyboardInterrupt  # Ctrl-C during the move to the calibration position
+
+    monkeypatch.setattr(sample_cli, "follow", interrupted)
+    out = tmp_path / "run.txt"
+    assert sample(out) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == f"interrupted: motion stopped; no sample taken, {out} not written"
+    assert not out.exists()
+
+
 # -- against the emulators: Ctrl-C then --resume; a laser lost mid-run --------------------------------------------
 
 

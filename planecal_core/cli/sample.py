@@ -155,8 +155,10 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         session.stop()
         session.join()
-        print(f"\ninterrupted: motion stopped; samples so far are in {args.out} (continue with --resume)",
-              file=sys.stderr)
+        # A run stopped before its first sample leaves no file (`SampleWriter`): nothing to resume.
+        kept = f"samples so far are in {args.out} (continue with --resume)" if Path(args.out).exists() else \
+            f"no sample taken, {args.out} not written"
+        print(f"\ninterrupted: motion stopped; {kept}", file=sys.stderr)
         return 130
     if outcome.nothing_to_do:
         print(f"{args.out}: already holds {check.skip} samples of these poses; nothing to do", file=sys.stderr)
