@@ -145,8 +145,10 @@ async def test_a_file_sampled_on_the_simulated_cell_is_reported_with_its_truth(m
         result = (await optimize(app, pilot)).result
         await write_report(app, pilot, tmp_path / "tui.md")
     save_truth(truth, tmp_path / "truth.json")
+    # 15 samples for 12 parameters fail the degrees-of-freedom gate: the report is written, and says so, status 1.
     assert main(["report", str(out), "--profile", str(PROFILE), "--out", str(tmp_path / "cli.md"), "--truth",
-                 str(tmp_path / "truth.json")]) == 0
+                 str(tmp_path / "truth.json")]) == 1
+    assert "do NOT enter them into the controller" in (tmp_path / "tui.md").read_text()
     data = same_reports(tmp_path / "tui.md", tmp_path / "cli.md")
     # 15 samples: too few to hold 70% of them out; the truth adds the accuracy and the gauge block.
     assert data["holdout"] is None
