@@ -87,13 +87,29 @@ def atomic_write(path: str | Path, data: str | bytes, *, what: str, overwrite: b
         saved = None
         if exists and backup:
             saved = backup_path(path)
-            os.replace(path, saved)
+            _keep_backup(path, saved)
         os.replace(temporary, path)
     except OSError as exc:
         Path(temporary).unlink(missing_ok=True)
         raise InputError(f"{path}: cannot write {what}: {exc.strerror or exc}") from None
     _sync_folder(folder)
     return saved
+
+
+def _keep_backup(path: Path, saved: Path) -> None:
+    """Keep `path`'s file as `saved` while it stays at `path` until the rename over it (a hard link).
+
+    Renaming it away first left no file at `path` until the new one was renamed there: a crash in
+    between lost the name. Where there are no hard links, it is renamed as before.
+    """
+    link = saved.with_name(f".{saved.name}.{os.getpid()}.link")
+    try:
+        link.unlink(missing_ok=True)
+        os.link(path, link)
+    except OSError:
+        os.replace(path, saved)
+        return
+    os.replace(link, saved)
 
 
 def _sync_folder(folder: Path) -> None:

@@ -2,8 +2,10 @@
 
 import json
 import math
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -61,3 +63,25 @@ def test_json_has_null_for_every_number_that_is_not_finite():
     text = dumps_json(data)
     assert "NaN" not in text and "Infinity" not in text
     assert json.loads(text) == {"a": None, "b": [1.0, None, None], "c": [1.5, None], "d": 2.0, "e": [3, None, "s"]}
+
+
+def test_the_old_file_keeps_its_name_until_the_new_one_replaces_it(tmp_path, monkeypatch):
+    # The backup was made by renaming the old file away: a failure (or a crash) before the new file's
+    # rename left no file under the target's name.
+    from planecal_core import files
+
+    target = tmp_path / "p.toml"
+    target.write_text("old\n")
+    replace = os.replace
+
+    def replace_then_fail(src, dst):
+        if Path(dst) == target:
+            raise OSError(5, "Input/output error")
+        replace(src, dst)
+
+    monkeypatch.setattr(files.os, "replace", replace_then_fail)
+    with pytest.raises(InputError, match=r"p\.toml: cannot write profile: Input/output error"):
+        atomic_write(target, "new\n", what="profile", overwrite=True, backup=True)
+    assert target.read_text() == "old\n"
+    assert backup_path(target).read_text() == "old\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.toml", "p.toml.bak"]
