@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -167,3 +168,18 @@ def test_progress_counts_every_calibration(mc70):
     subset_analysis(mc70, load_samples(EXAMPLE, mc70), sizes=(20, 500, 30), repeats=3, bootstrap=4,
                     progress=lambda done, total: calls.append((done, total)))
     assert calls == [(k, 10) for k in range(1, 11)]
+
+
+def test_cli_analyze_json_of_a_pool_without_degrees_of_freedom_is_strict_json(tmp_path, capsys):
+    # 12 samples for 12 parameters: no noise estimate, no predicted std. They were NaN: not JSON.
+    lines = Path(EXAMPLE).read_text().splitlines()
+    path = tmp_path / "twelve.txt"
+    path.write_text("\n".join([lines[0], *[line for line in lines if line[:1].isdigit()][:12]]) + "\n")
+    assert main(["analyze", str(path), "--profile", PROFILE, "--sizes", "20", "--repeats", "3", "--bootstrap", "0",
+                 "--json"]) == 0
+
+    def not_json(constant):
+        raise AssertionError(f"the JSON holds {constant}")
+
+    data = json.loads(capsys.readouterr().out, parse_constant=not_json)
+    assert data["identifiability"]["noise_mm"] is None

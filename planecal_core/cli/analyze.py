@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from ..analysis.subsets import DEFAULT_REPEATS
+from ..files import dumps_json
 from ..workflows import DEFAULT_BOOTSTRAP, AnalyzeRequest, CalibrateRequest, SubsetSpec, analyze, open_profile, options
 from ..workflows.options import AUTO
 from ._args import arg, joint_list, seed
@@ -46,8 +46,7 @@ def run(args: argparse.Namespace) -> int:
     calibration = CalibrateRequest(open_profile(args.profile), args.samples, args.joints)
     analysis = analyze(AnalyzeRequest(calibration, subset_spec(args), args.seed))
     if args.json:
-        json.dump(analysis.to_dict(), sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        sys.stdout.write(dumps_json(analysis.to_dict()) + "\n")  # null, not NaN, for a figure with no dof
         return 0
     for warning in analysis.warnings:
         print(f"warning: {warning}", file=sys.stderr)

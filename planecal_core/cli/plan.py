@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import numpy as np
 
 from ..analysis.planning import CRITERIA, compare_designs, plan_poses
 from ..errors import InputError
+from ..files import dumps_json
 from ..samples import load_poses, save_poses
 from ..truth import CellTruth, check_truth, load_truth
 from ..workflows import open_profile, options
@@ -66,8 +66,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         data = plan.to_dict()
         data["comparison"] = None if comparison is None else comparison.to_dict()
-        json.dump(data, sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        sys.stdout.write(dumps_json(data) + "\n")
         return 0
     per_plane = np.bincount(plan.planes, minlength=len(profile.planes))
     print(f"{args.count} of {len(counts)} candidates chosen ({args.criterion}); per plane "
