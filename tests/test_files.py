@@ -85,3 +85,12 @@ def test_the_old_file_keeps_its_name_until_the_new_one_replaces_it(tmp_path, mon
     assert target.read_text() == "old\n"
     assert backup_path(target).read_text() == "old\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p.toml", "p.toml.bak"]
+
+
+def test_every_json_planecal_writes_goes_through_dumps_json():
+    # analyze --json used json.dump and printed NaN for figures without degrees of freedom.
+    root = Path(__file__).resolve().parents[1]
+    found = [f"{path.relative_to(root)}:{n}" for package in ("planecal_core", "planecal_tui")
+             for path in sorted((root / package).rglob("*.py")) if path.name != "files.py"
+             for n, line in enumerate(path.read_text().splitlines(), 1) if "json.dump" in line]
+    assert found == []
