@@ -131,17 +131,24 @@ def render_markdown(data: dict[str, Any]) -> str:
            f"{data['data']['samples_used']} used, {len(cal['outliers'])} outlier(s), "
            f"{data['data']['bad_reads']} bad read(s); per plane {data['data']['per_plane']}",
            f"- calibrated joints: {', '.join(map(str, cal['joints']))}",
-           f"- solver: {cal['reason']} after {cal['iterations']} iteration(s)", ""]
+           f"- solver: {cal['reason']} after {cal['iterations']} iteration(s)",
+           f"- quality: {cal['quality']['status']}", ""]
+    what = f"Joint offsets ({cal['joint_unit']})" if "offset_table" in cal else "Zero references"
+    if cal["success"]:
+        out += [f"## {what} to enter into the controller", ""]
+    else:
+        # The numbers go into a robot controller: a report of a result that is not accepted says so first.
+        why = cal["quality"]["failed"] or [cal["reason"]]
+        out += [f"## {what}: do NOT enter them into the controller", "",
+                "The result is not accepted:", ""] + [f"- {w}" for w in why] + [""]
     if "offset_table" in cal:
         unit = cal["joint_unit"]
         digits = ".6f" if unit == "deg" else ".8f"
-        out += [f"## Joint offsets ({unit}) to enter into the controller", "",
-                "The true joint angle is the reported one plus the offset.", ""]
+        out += ["The true joint angle is the reported one plus the offset.", ""]
         out += _table(["joint", f"offset ({unit})", f"std ({unit})"],
                       [[f"q{z['joint']}_{unit}", format(z["offset"], digits), _num(z["std"], digits)]
                        for z in cal["offset_table"]])
     else:
-        out += ["## Zero references to enter into the controller", ""]
         out += _table(["joint", "old", "new", "rounded", "hex", "std (counts)"],
                       [[f"q{z['joint']}", f"{z['old']:.0f}", f"{z['new']:.3f}", z["rounded"], z["hex"],
                         _num(z["std_counts"], ".2f")] for z in cal["zero_table"]])
