@@ -5,9 +5,11 @@ import re
 import shutil
 
 import numpy as np
-from textual.widgets import DataTable, Input, OptionList, Static
+from textual.widgets import DataTable, Input, OptionList, Static, TabbedContent
 
 from planecal_core import load_profile
+from planecal_core.analysis import identifiability_of_result
+from planecal_core.quality import GateKind
 from planecal_core.solver import SolverOptions
 from planecal_tui import make_app
 from planecal_tui.screens import OptimizationScreen, PathDialog
@@ -202,3 +204,67 @@ async def test_opening_a_bad_file_clears_the_last_results(tmp_path, monkeypatch)
         await pilot.press("ctrl+s")
         await pilot.pause()
         assert not isinstance(app.screen, PathDialog) and "Nothing to save" in message(app)
+
+
+def first_samples(tmp_path, n):
+    """The example's first `n` samples, as their own file."""
+    lines = SAMPLES.read_text().splitlines(keepends=True)
+    data = [i for i, line in enumerate(lines) if line[:1].isdigit()]
+    path = tmp_path / f"first{n}.txt"
+    path.write_text("".join(lines[:data[n - 1] + 1]))
+    return path
+
+
+async def run_on(app, pilot, path, max_iterations=None):
+    await open_file(app, pilot, path)
+    if max_iterations is not None:
+        app.screen.query_one("#max_iterations", Input).value = str(max_iterations)
+    await pilot.press("ctrl+r")
+    await settle(pilot)
+    return app.screen.outcome
+
+
+async def test_an_under_determined_fit_says_failed_with_its_gate_and_identifiability(tmp_path):
+    weak = first_samples(tmp_path, 13)
+    app = make_app(profile=PROFILE, save_dir=tmp_path, sample_dir=tmp_path, start="optimization")
+    async with app.run_test(size=(80, 24)) as pilot:
+        outcome = await run_on(app, pilot, weak)
+        assert outcome.result.samples_used == 13 and outcome.result.converged and not outcome.accepted
+        screen = app.screen
+        assert screen.query_one("#tabs", TabbedContent).active == "quality"
+        report = message(app, "#quality-report")
+        assert report.startswith("Quality: ✗ FAILED: do not enter these zero references")
+        (gate,) = outcome.quality.failed
+        assert gate.kind is GateKind.DEGREES_OF_FREEDOM and f"✗ {gate.message}" in report
+        ident = identifiability_of_result(outcome.result)
+        assert f"condition number {ident.condition_number:.4g}" in report
+        for joint in ident.joints:  # std in mrad, counts and mm at the flange, per joint
+            assert (f"q{joint.joint:<5}{joint.std_rad * 1e3:>10.4f}{joint.std_counts:>12.2f}"
+                    f"{joint.std_flange_mm:>11.4f}") in report
+        a, b, r = ident.collinear[0]
+        assert re.search(rf"{re.escape(a.name)} +~ {re.escape(b.name)} +{re.escape(f'{r:+.3f}')}", report)
+        assert ident.recommendations and all(f"advice: {advice}" in report for advice in ident.recommendations)
+        assert "quality ✗ FAILED" in message(app, "#summary")
+        said = message(app)
+        assert "FAILED" in said and "not to be used" in said and "ctrl+s" not in said
+
+
+async def test_a_fit_stopped_at_the_iteration_limit_says_so_and_is_not_offered_for_saving(tmp_path):
+    app = make_app(profile=PROFILE, save_dir=tmp_path, sample_dir=SAMPLES.parent, start="optimization")
+    async with app.run_test(size=(80, 24)) as pilot:
+        outcome = await run_on(app, pilot, SAMPLES, max_iterations=1)
+        assert not outcome.result.converged
+        report = message(app, "#quality-report")
+        assert "✗ FAILED" in report and "✗ not converged: stopped after the maximum of 1 iterations" in report
+        assert "FAILED" in message(app) and "ctrl+s" not in message(app)
+
+
+async def test_a_good_fit_says_ok_and_offers_saving(tmp_path):
+    app = make_app(profile=PROFILE, save_dir=tmp_path, sample_dir=SAMPLES.parent, start="optimization")
+    async with app.run_test(size=(80, 24)) as pilot:
+        outcome = await run_on(app, pilot, SAMPLES)
+        assert outcome.accepted
+        assert app.screen.query_one("#tabs", TabbedContent).active == "results"
+        assert message(app, "#quality-report").startswith("Quality: ✓ OK: every quality gate passed")
+        assert message(app, "#summary").startswith("quality ✓ OK\n")
+        assert "quality ✓ OK. Save the calibrated profile with ctrl+s." in message(app)

@@ -48,8 +48,8 @@ def test_profiles(snap_compare, home, size):
 
 
 # Every screen at both sizes; the other tabs at 80x24 only.
-@pytest.mark.parametrize("tab, size", [("results", (80, 24)), ("results", (120, 40)), ("plots", (80, 24)),
-                                       ("plots", (120, 40)), ("zeros", (80, 24))],
+@pytest.mark.parametrize("tab, size", [("results", (80, 24)), ("results", (120, 40)), ("quality", (80, 24)),
+                                       ("plots", (80, 24)), ("plots", (120, 40)), ("zeros", (80, 24))],
                          ids=lambda v: f"{v[0]}x{v[1]}" if isinstance(v, tuple) else v)
 def test_optimization(snap_compare, home, size, tab):
     app = make_app(profile="profiles/nachi_mc70.toml", samples="examples/mc70_samples.txt", start="optimization")

@@ -2,7 +2,9 @@
 
 Open a sample file, set the controls, calibrate it with
 `planecal_core.workflows.calibrate_file` in a worker thread, review the
-parameters, the zero references and the four plots of figure 54, save the
+parameters, the quality gates' verdict with the identifiability of the
+joints (`planecal_core.analysis.identifiability_of_result`), the zero
+references and the four plots of figure 54, save the
 calibrated profile, and write the report of `planecal_core.workflows.build_report`
 (the one ``planecal report`` writes).
 """
@@ -17,12 +19,14 @@ from rich.text import Text
 from textual import on, work
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
-from textual.containers import Grid, Horizontal, Vertical
+from textual.containers import Grid, Horizontal, Vertical, VerticalScroll
 from textual.message import Message
 from textual.widgets import Button, Footer, Header, Input, Label, Static, TabbedContent, TabPane
 
 from planecal_core import PlanecalError, Profile, SampleSet, SolverOptions, load_samples, solver_options
+from planecal_core.analysis import Identifiability, identifiability_of_result
 from planecal_core.calibration import CalibrationResult
+from planecal_core.quality import QualityStatus
 from planecal_core.workflows import (
     CalibrateRequest,
     CalibrationOutcome,
@@ -42,7 +46,8 @@ from .. import plotting
 from ..base import SessionScreen
 from ..css import stylesheet
 from ..fields import FieldError, read_field
-from ..widgets import ParameterTable, PlotView, ResultSummary, ZeroTable
+from ..widgets import ParameterTable, PlotView, QualityReport, ResultSummary, ZeroTable
+from ..widgets.quality_report import verdict
 from ..work import Failed, deliver
 from .path_dialog import PathDialog
 
@@ -73,11 +78,12 @@ class OptimizationScreen(SessionScreen):
             self.samples = samples
 
     class Calibrated(Message):
-        """A sample file was calibrated."""
+        """A sample file was calibrated; `identifiability` is that of its own samples."""
 
-        def __init__(self, outcome: CalibrationOutcome) -> None:
+        def __init__(self, outcome: CalibrationOutcome, identifiability: Identifiability) -> None:
             super().__init__()
             self.outcome = outcome
+            self.identifiability = identifiability
 
     class OptimizationFailed(Failed):
         """Reading or calibrating the sample file failed."""
@@ -126,6 +132,9 @@ class OptimizationScreen(SessionScreen):
             with TabPane("Results", id="results"):
                 yield ResultSummary(id="summary")
                 yield ParameterTable(id="parameters")
+            with TabPane("Quality", id="quality"), VerticalScroll(id="quality-box", can_focus=True):
+                # Long gate messages and advice scroll (Tab to them) rather than being cut.
+                yield QualityReport(id="quality-report")
             with TabPane("Zero counts", id="zeros"):
                 yield Static("New zero-reference counts to enter into the controller "
                              "(decimal and hex; bold where they change):", id="zeros-hint")
@@ -240,7 +249,11 @@ class OptimizationScreen(SessionScreen):
 
     @work(thread=True, exclusive=True, group="optimization", exit_on_error=False)
     def _calibrate(self, request: CalibrateRequest) -> None:
-        deliver(self, lambda: calibrate_file(request), self.Calibrated, self.OptimizationFailed)
+        def fit() -> tuple[CalibrationOutcome, Identifiability]:
+            outcome = calibrate_file(request)
+            return outcome, identifiability_of_result(outcome.result)
+
+        deliver(self, fit, lambda done: self.Calibrated(*done), self.OptimizationFailed)
 
     @on(Loaded)
     def _loaded(self, message: Loaded) -> None:
@@ -256,15 +269,23 @@ class OptimizationScreen(SessionScreen):
         # Shown from the parameter table's own message pump: it measures its
         # columns right after it gets its rows, before the screen draws it (a
         # table drawn in between keeps its first, too narrow, cells).
-        self.query_one(ParameterTable).call_later(self._show_calibration, message.outcome)
+        self.query_one(ParameterTable).call_later(self._show_calibration, message.outcome, message.identifiability)
 
-    def _show_calibration(self, outcome: CalibrationOutcome) -> None:
+    def _show_calibration(self, outcome: CalibrationOutcome, identifiability: Identifiability) -> None:
         self.query_one("#run", Button).disabled = False
-        self._show(outcome)
+        self._show(outcome, identifiability)
+        quality = outcome.quality
+        path = outcome.samples.path
+        if outcome.accepted and quality.status is QualityStatus.OK:
+            self._say(f"Optimized on {path}: quality {verdict(quality)}. Save the calibrated profile with ctrl+s.")
+            return
+        # What is not plainly good is shown where it says why.
+        self.query_one("#tabs", TabbedContent).active = "quality"
         if outcome.accepted:
-            self._say(f"Optimized on {outcome.samples.path}. Save the calibrated profile with ctrl+s.")
+            self._say(f"Optimized on {path}: quality {verdict(quality)}, {len(quality.warnings)} to read in the "
+                      "Quality tab before saving (ctrl+s).")
         else:
-            self._say(f"{outcome.samples.path}: {outcome.refusal()}", error=True)
+            self._say(f"{path}: quality {verdict(quality)}, not to be used: the Quality tab says why.", error=True)
 
     @on(OptimizationFailed)
     def _optimization_failed(self, message: OptimizationFailed) -> None:
@@ -358,12 +379,13 @@ class OptimizationScreen(SessionScreen):
     def _say(self, message: str, error: bool = False) -> None:
         self.query_one("#message", Static).update(Text(message, style="bold red" if error else ""))
 
-    def _show(self, outcome: CalibrationOutcome | None) -> None:
+    def _show(self, outcome: CalibrationOutcome | None, identifiability: Identifiability | None = None) -> None:
         self.outcome = outcome
         if outcome is not None and outcome.success:
             self.session.calibration, self.session.analysis = outcome, None
         result = None if outcome is None else outcome.result
         self.query_one(ResultSummary).show(result)
+        self.query_one(QualityReport).show(None if outcome is None else outcome.quality, identifiability)
         self.query_one(ParameterTable).show(result)
         self.query_one(ZeroTable).show(result)
         self.query_one("#save", Button).disabled = result is None or not result.accepted

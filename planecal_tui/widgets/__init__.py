@@ -5,6 +5,7 @@ from .cell_state import CellState
 from .joint_readout import JointReadout
 from .parameter_table import ParameterTable
 from .plot_view import PlotView
+from .quality_report import QualityReport
 from .result_summary import ResultSummary
 from .run_progress import RunProgress
 from .safety_banner import SafetyBanner
@@ -20,6 +21,7 @@ __all__ = [
     "JointReadout",
     "ParameterTable",
     "PlotView",
+    "QualityReport",
     "ResultSummary",
     "RunProgress",
     "SafetyBanner",

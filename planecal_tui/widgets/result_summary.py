@@ -6,12 +6,14 @@ from rich.text import Text
 from textual.widgets import Static
 
 from planecal_core.calibration import CalibrationResult
+from planecal_core.quality import QualityStatus
 
 from ..css import stylesheet
+from .quality_report import VERDICTS
 
 
 class ResultSummary(Static):
-    """Model error before and after, iterations, outliers, bad reads, warnings."""
+    """The quality verdict, how the fit ended, model error before and after, iterations, outliers, warnings."""
 
     DEFAULT_CSS = stylesheet(__file__)
 
@@ -22,8 +24,13 @@ class ResultSummary(Static):
             return
         rms0, max0 = result.residual_stats(initial=True)
         rms, mx = result.residual_stats()
+        word, _, style = VERDICTS[result.quality.status]
         text = Text()
-        text.append(result.reason + "\n", style="bold green" if result.success else "bold red")
+        text.append(f"quality {word}", style=style)
+        if result.quality.status is not QualityStatus.OK:
+            text.append(": the Quality tab says why")
+        text.append("\n")
+        text.append(result.reason + "\n", style="bold green" if result.converged else "bold red")
         text.append(f"max |model error| {max0:.4f} mm -> {mx:.4f} mm   (rms {rms0:.4f} -> {rms:.4f} mm)\n")
         text.append(
             f"iterations {result.iterations}   samples used {result.samples_used}   "
