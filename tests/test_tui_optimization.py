@@ -12,10 +12,10 @@ from planecal_core.analysis import identifiability_of_result
 from planecal_core.quality import GateKind
 from planecal_core.solver import SolverOptions
 from planecal_tui import make_app
-from planecal_tui.screens import OptimizationScreen, PathDialog
+from planecal_tui.screens import ConfirmDialog, OptimizationScreen, PathDialog
 from planecal_tui.widgets import PlotView
 from tests.support.paths import ROOT
-from tests.support.tui import message, settle, type_into
+from tests.support.tui import message, settle, type_into, visible_text
 
 PROFILE = ROOT / "profiles" / "nachi_mc70.toml"
 SAMPLES = ROOT / "examples" / "mc70_samples.txt"
@@ -60,7 +60,7 @@ async def test_run_and_save_recovers_the_truth(tmp_path, monkeypatch):
         assert dialog.query_one(Input).value == str(tmp_path / "nachi_mc70-calibrated.toml")
         await pilot.press("enter")
         await pilot.pause()
-        assert "Calibrated profile written to" in message(app)
+        assert f"Written to {tmp_path / 'nachi_mc70-calibrated.toml'}." in message(app)
         zeros = screen.query_one("#zero-table", DataTable)
         row = zeros.get_row("q2")
         assert str(row[3]) == str(result.encoder_zero_counts[1]) and str(row[4]) == result.encoder_zero_hex[1]
@@ -268,3 +268,99 @@ async def test_a_good_fit_says_ok_and_offers_saving(tmp_path):
         assert message(app, "#quality-report").startswith("Quality: ✓ OK: every quality gate passed")
         assert message(app, "#summary").startswith("quality ✓ OK\n")
         assert "quality ✓ OK. Save the calibrated profile with ctrl+s." in message(app)
+
+
+async def save_as(app, pilot, path=None):
+    """ctrl+s, then the file (or the default) in the path dialog."""
+    await pilot.press("ctrl+s")
+    await pilot.pause()
+    assert isinstance(app.screen, PathDialog)
+    if path is not None:
+        await type_into(pilot, str(path))
+    await pilot.press("enter")
+    await pilot.pause()
+
+
+def squeezed(text):
+    """`text` without its white space (a long path folds over lines anywhere)."""
+    return "".join(text.split())
+
+
+def question(app):
+    assert isinstance(app.screen, ConfirmDialog), type(app.screen)
+    return str(app.screen.query_one("#question", Static).render())
+
+
+async def test_a_gated_fit_is_saved_only_after_a_confirmation_and_says_so(tmp_path):
+    weak = first_samples(tmp_path, 13)
+    app = make_app(profile=PROFILE, save_dir=tmp_path, sample_dir=tmp_path, start="optimization")
+    target = tmp_path / "nachi_mc70-calibrated.toml"
+    async with app.run_test(size=(80, 24)) as pilot:
+        outcome = await run_on(app, pilot, weak)
+        await pilot.press("ctrl+s")
+        await pilot.pause()
+        asked = question(app)
+        assert "not to be trusted (✗ FAILED)" in asked and outcome.quality.reason() in asked
+        await pilot.press("n")
+        await pilot.pause()
+        assert isinstance(app.screen, OptimizationScreen) and message(app) == "Not saved."
+        await pilot.press("ctrl+s")
+        await pilot.pause()
+        await pilot.press("y")
+        await pilot.pause()
+        await save_as(app, pilot)
+        assert f"Written to {target}. Quality ✗ FAILED: its zero references are not for the" in message(app)
+    assert load_profile(target).provenance.quality == "failed"
+
+
+async def test_a_fresh_machine_gets_its_profile_folder_and_the_zeros_whole_at_80_columns(tmp_path):
+    save_dir = tmp_path / "home" / ".config" / "planecal" / "profiles"
+    app = make_app(profile=PROFILE, save_dir=save_dir, sample_dir=SAMPLES.parent, start="optimization")
+    async with app.run_test(size=(80, 24)) as pilot:
+        outcome = await run_on(app, pilot, SAMPLES)
+        await save_as(app, pilot)
+        target = save_dir / "nachi_mc70-calibrated.toml"
+        assert isinstance(app.screen, OptimizationScreen) and target.is_file()
+        shown = visible_text(app)
+        result = outcome.result
+        for j in result.joints:  # every zero reference on screen, whole
+            assert f"q{j} {result.encoder_zero_counts[j - 1]} ({result.encoder_zero_hex[j - 1]})" in shown, shown
+        # A path longer than the line is folded over lines, but not cut.
+        assert squeezed(f"Written to {target} (its folder made).") in squeezed(shown)
+    np.testing.assert_array_equal(np.rint(load_profile(target).zero), result.encoder_zero_counts)
+
+
+async def test_an_existing_file_is_replaced_only_after_a_question_naming_it_and_kept_as_backup(tmp_path):
+    target = tmp_path / "mine.toml"
+    target.write_text("# the old one\n")
+    app = make_app(profile=PROFILE, save_dir=tmp_path, sample_dir=SAMPLES.parent, start="optimization")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await run_on(app, pilot, SAMPLES)
+        await save_as(app, pilot, target)
+        asked = question(app)
+        assert f"{target} exists. Replace it" in asked and "kept as mine.toml.bak" in asked
+        await pilot.press("n")
+        await pilot.pause()
+        assert target.read_text() == "# the old one\n" and f"Not saved: {target} is unchanged." in message(app)
+        await save_as(app, pilot, target)
+        await pilot.press("y")
+        await pilot.pause()
+        assert squeezed(f"Written to {target}; the old file kept beside it as mine.toml.bak.") in squeezed(
+            visible_text(app))
+    assert (tmp_path / "mine.toml.bak").read_text() == "# the old one\n"
+    assert load_profile(target).provenance.quality == "ok"
+
+
+async def test_saving_over_the_profile_in_use_says_so(tmp_path):
+    active = tmp_path / "cell.toml"
+    shutil.copy(PROFILE, active)
+    original = active.read_text()
+    app = make_app(profile=active, save_dir=tmp_path, sample_dir=SAMPLES.parent, start="optimization")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await run_on(app, pilot, SAMPLES)
+        await save_as(app, pilot, active)
+        assert f"{active} is the profile in use" in question(app)
+        await pilot.press("y")
+        await pilot.pause()
+    assert (tmp_path / "cell.toml.bak").read_text() == original
+    assert load_profile(active).provenance.samples == str(SAMPLES.resolve())

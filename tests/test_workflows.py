@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 from planecal_core.cli import main
 from planecal_core.errors import InputError
 from planecal_core.hal import CellSpec
+from planecal_core.profile import load_profile
 from planecal_core.solver import SolverOptions
 from planecal_core.truth import load_truth
 from planecal_core.workflows import (
@@ -30,6 +32,7 @@ from planecal_core.workflows import (
     choose_subset_sizes,
     open_profile,
     options,
+    save_calibrated_profile,
     start_sampling,
     write_report,
 )
@@ -60,6 +63,19 @@ def test_calibrate_cli_json_is_the_workflows_outcome_and_recovers_the_truth(mc70
     joints = [j - 1 for j in outcome.result.joints]
     error = np.abs(outcome.result.encoder_zero - truth)[joints]
     assert np.all(error < 3 * outcome.result.encoder_zero_std[joints]), error
+
+
+def test_saving_makes_a_missing_folder_only_when_asked(mc70, tmp_path):
+    outcome = calibrate_file(CalibrateRequest(mc70, SAMPLES))
+    target = tmp_path / "fresh" / "config" / "calibrated.toml"
+    with pytest.raises(InputError, match=f"folder {re.escape(str(target.parent))} does not exist"):
+        save_calibrated_profile(outcome, target)
+    assert not target.parent.exists()
+    assert save_calibrated_profile(outcome, target, create_folder=True) is None
+    np.testing.assert_allclose(load_profile(target).zero, outcome.result.encoder_zero)
+    (tmp_path / "a-file").write_text("")
+    with pytest.raises(InputError, match="cannot make folder .*a-file"):
+        save_calibrated_profile(outcome, tmp_path / "a-file" / "calibrated.toml", create_folder=True)
 
 
 def test_solver_overrides_are_the_solver_options_by_name():

@@ -247,7 +247,7 @@ def check_save_target(path: str | Path, overwrite: bool = False) -> None:
 
 
 def save_calibrated_profile(outcome: CalibrationOutcome, path: str | Path, *, overwrite: bool = False,
-                            force: bool = False) -> Path | None:
+                            force: bool = False, create_folder: bool = False) -> Path | None:
     """Write the calibrated profile of an accepted outcome, with its ``[provenance]``.
 
     Parameters
@@ -259,6 +259,10 @@ def save_calibrated_profile(outcome: CalibrationOutcome, path: str | Path, *, ov
     force : bool
         Save a result that is not accepted (not converged, or failing a
         quality gate); its provenance says ``quality = "failed"``.
+    create_folder : bool
+        Make the file's folder, and its parents, when it does not exist (the
+        user's profile folder on a fresh machine); otherwise a missing folder
+        is an error, as a mistyped one should be.
 
     Returns
     -------
@@ -270,10 +274,17 @@ def save_calibrated_profile(outcome: CalibrationOutcome, path: str | Path, *, ov
     FitError
         The result is not accepted and `force` is not given: nothing is written.
     InputError
-        The file exists (without `overwrite`) or cannot be written.
+        The file exists (without `overwrite`), its folder cannot be made, or it cannot be written.
     """
     if not outcome.accepted and not force:
         raise FitError(f"profile not saved: {outcome.refusal()} (--force saves it anyway)")
+    path = Path(path)
+    if create_folder and not path.parent.is_dir():
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"{path}: cannot write profile: cannot make folder {path.parent}: "
+                             f"{exc.strerror or exc}") from None
     check_save_target(path, overwrite)
     profile = replace(outcome.result.calibrated_profile, provenance=provenance(outcome))
     return save_profile(profile, path, overwrite=overwrite, backup=True)

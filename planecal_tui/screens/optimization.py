@@ -26,6 +26,7 @@ from textual.widgets import Button, Footer, Header, Input, Label, Static, Tabbed
 from planecal_core import PlanecalError, Profile, SampleSet, SolverOptions, load_samples, solver_options
 from planecal_core.analysis import Identifiability, identifiability_of_result
 from planecal_core.calibration import CalibrationResult
+from planecal_core.files import backup_path
 from planecal_core.quality import QualityStatus
 from planecal_core.workflows import (
     CalibrateRequest,
@@ -46,10 +47,30 @@ from .. import plotting
 from ..base import SessionScreen
 from ..css import stylesheet
 from ..fields import FieldError, read_field
+from ..session import shown
 from ..widgets import ParameterTable, PlotView, QualityReport, ResultSummary, ZeroTable
 from ..widgets.quality_report import verdict
 from ..work import Failed, deliver
+from .confirm import ConfirmDialog
 from .path_dialog import PathDialog
+
+#: Above the zero references of an accepted fit; and of one not accepted.
+ZEROS_HINT = "New zero-reference counts to enter into the controller (decimal and hex; bold where they change):"
+ZEROS_REFUSED = "Zero-reference counts of a fit not to be used (quality ✗ FAILED): not for the controller."
+#: The message line's width before it is drawn, in columns (80 less the padding).
+MESSAGE_WIDTH = 78
+
+
+def packed(head: str, items: list[str], width: int, separator: str = " · ") -> list[str]:
+    """`head`, then `items` by `separator`, in lines of at most `width` columns with no item split over two."""
+    lines, glue = [head], " "
+    for item in items:
+        if len(lines[-1]) + len(glue) + len(item) <= width:
+            lines[-1] += glue + item
+        else:
+            lines.append(item)
+        glue = separator
+    return lines
 
 
 class OptimizationScreen(SessionScreen):
@@ -136,8 +157,7 @@ class OptimizationScreen(SessionScreen):
                 # Long gate messages and advice scroll (Tab to them) rather than being cut.
                 yield QualityReport(id="quality-report")
             with TabPane("Zero counts", id="zeros"):
-                yield Static("New zero-reference counts to enter into the controller "
-                             "(decimal and hex; bold where they change):", id="zeros-hint")
+                yield Static(ZEROS_HINT, id="zeros-hint")
                 yield ZeroTable(id="zero-table")
             with TabPane("Plots", id="plots"):
                 with Grid(id="plot-grid"):
@@ -293,32 +313,92 @@ class OptimizationScreen(SessionScreen):
         self._say(message.text, error=True)
 
     def action_save(self) -> None:
-        """Save the calibrated profile (asks for the file)."""
+        """Save the calibrated profile: asks for the file, and first, for a fit not to be trusted, whether to."""
         outcome = self.outcome
-        if outcome is None or not outcome.accepted:
-            self._say("Nothing to save: run an optimization that passes its quality gates first.", error=True)
+        if outcome is None:
+            self._say("Nothing to save: run an optimization first (ctrl+r).", error=True)
             return
+        if not outcome.success:
+            self._say(f"Nothing to save: {outcome.reason}.", error=True)
+            return
+        if outcome.accepted:
+            self._ask_target(outcome, force=False)
+            return
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                self._ask_target(outcome, force=True)
+            else:
+                self._say("Not saved.")
+
+        self.app.push_screen(ConfirmDialog(
+            f"This fit is not to be trusted ({verdict(outcome.quality)}): {outcome.quality.reason()}.\n\n"
+            "Its zero references must not go into the controller. Save it anyway? Its [provenance] will say "
+            'quality = "failed".', yes="Save anyway", no="Cancel"), answered)
+
+    def _ask_target(self, outcome: CalibrationOutcome, force: bool) -> None:
+        """Ask for the file to save `outcome` in (`force`: it is not accepted, and the user said save it)."""
         source = outcome.request.profile.path
         stem = source.stem if source is not None else "profile"
         default = self.session.save_dir / f"{stem}-calibrated.toml"
         self.app.push_screen(
-            PathDialog("Save the calibrated profile as", default=default, browse=None, must_exist=False),
-            self._save_to,
+            # The user's profile folder does not exist on a fresh machine: saving makes it.
+            PathDialog("Save the calibrated profile as", default=default, browse=None, must_exist=False,
+                       new_folder=True),
+            lambda path: self._check_target(outcome, path, force),
         )
 
-    def _save_to(self, path: Path | None) -> None:
-        outcome = self.outcome
-        if path is None or outcome is None:
+    def _check_target(self, outcome: CalibrationOutcome, path: Path | None, force: bool) -> None:
+        """Write to a new file at once; replace an existing one, or the profile in use, only when the user says so."""
+        if path is None:
             return
+        active = self._is_active(path)
+        if not (active or path.is_file()):
+            self._write(outcome, path, force, overwrite=False)
+            return
+        what = "is the profile in use (chosen on F2)" if active else "exists"
+        later = (" planecal goes on with the values loaded before until you choose the profile again (F2)."
+                 if active else "")
+        question = (f"{shown(path)} {what}. Replace it with the calibrated profile? The old file is kept as "
+                    f"{backup_path(path).name}.{later}")
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                self._write(outcome, path, force, overwrite=True)
+            else:
+                self._say(f"Not saved: {shown(path)} is unchanged.")
+
+        self.app.push_screen(ConfirmDialog(question, yes="Replace", no="Cancel"), answered)
+
+    def _is_active(self, path: Path) -> bool:
+        """`path` is the file of the profile in use."""
+        profile = self.session.profile
+        return profile is not None and profile.path is not None and profile.path.resolve() == path.resolve()
+
+    def _write(self, outcome: CalibrationOutcome, path: Path, force: bool, overwrite: bool) -> None:
+        """Save `outcome` to `path`, making its folder; the message names the file, its backup and the zeros."""
+        made = not path.parent.is_dir()
         try:
-            save_calibrated_profile(outcome, path)
+            backup = save_calibrated_profile(outcome, path, overwrite=overwrite, force=force, create_folder=True)
         except PlanecalError as exc:
             self._say(str(exc), error=True)
             return
+        where = f"Written to {shown(path)}"
+        if backup is not None:
+            # Named within the file's folder: a second long path would not fit 80 columns.
+            where += f"; the old file kept beside it as {backup.name}"
+        elif made:
+            where += " (its folder made)"
+        if force:
+            self._say(f"{where}. Quality {verdict(outcome.quality)}: its zero references are not for the "
+                      "controller (its [provenance] says so).", error=True)
+            return
         result = outcome.result
-        zeros = ", ".join(f"q{j + 1} {c} ({h})" for j, (c, h) in enumerate(
-            zip(result.encoder_zero_counts, result.encoder_zero_hex)) if (j + 1) in result.joints)
-        self._say(f"Calibrated profile written to {path}. New zero references: {zeros}")
+        zeros = [f"q{j + 1} {c} ({h})" for j, (c, h) in enumerate(
+            zip(result.encoder_zero_counts, result.encoder_zero_hex)) if (j + 1) in result.joints]
+        # The zero references first, none split over two lines; a long path must not push them out of view.
+        width = self.query_one("#message", Static).content_size.width or MESSAGE_WIDTH
+        self._say("\n".join([*packed("New zero references:", zeros, width), f"{where}."]))
         self.query_one("#tabs", TabbedContent).active = "zeros"
 
     def action_report(self) -> None:
@@ -388,7 +468,9 @@ class OptimizationScreen(SessionScreen):
         self.query_one(QualityReport).show(None if outcome is None else outcome.quality, identifiability)
         self.query_one(ParameterTable).show(result)
         self.query_one(ZeroTable).show(result)
-        self.query_one("#save", Button).disabled = result is None or not result.accepted
+        self.query_one("#zeros-hint", Static).update(ZEROS_HINT if result is None or result.accepted else ZEROS_REFUSED)
+        # A fit that did not diverge may be saved; one not accepted only after a confirmation.
+        self.query_one("#save", Button).disabled = result is None or not result.success
         for plot_id in ("plot-distances", "plot-convergence", "plot-initial", "plot-updated"):
             self.query_one(f"#{plot_id}", PlotView).show(None)
         if result is None:

@@ -44,6 +44,9 @@ class PathDialog(ModalScreen[Path | None]):
         Files the tree lists.
     must_exist : bool
         Refuse a path that is not an existing file.
+    new_folder : bool
+        Take a file whose folder does not exist yet (the caller makes it);
+        otherwise a missing folder is refused.
     """
 
     DEFAULT_CSS = stylesheet(__file__)
@@ -51,7 +54,7 @@ class PathDialog(ModalScreen[Path | None]):
 
     def __init__(self, title: str, default: Path | None = None, suggestions: Iterable[tuple[str, Path]] = (),
                  browse: Path | None = None, suffixes: Sequence[str] = (".txt", ".csv"),
-                 must_exist: bool = True) -> None:
+                 must_exist: bool = True, new_folder: bool = False) -> None:
         super().__init__()
         self.title_text = title
         self.default = default
@@ -59,6 +62,7 @@ class PathDialog(ModalScreen[Path | None]):
         self.browse = browse
         self.suffixes = suffixes
         self.must_exist = must_exist
+        self.new_folder = new_folder
 
     def compose(self) -> ComposeResult:
         with Vertical(id="dialog", classes="-browse" if self.browse is not None else ""):
@@ -107,6 +111,6 @@ class PathDialog(ModalScreen[Path | None]):
             return "Enter a file name."
         if self.must_exist and not path.is_file():
             return f"{path}: no such file"
-        if not self.must_exist and not path.parent.is_dir():
+        if not self.must_exist and not self.new_folder and not path.parent.is_dir():
             return f"{path.parent}: no such folder"
         return ""

@@ -3,6 +3,7 @@
 import time
 
 import pytest
+from textual.geometry import Region
 from textual.widgets import Static
 
 #: How often a wait looks at the app, s (the screens poll their runs at 10 Hz).
@@ -31,3 +32,10 @@ async def type_into(pilot, text):
 
 def message(app, selector="#message"):
     return str(app.screen.query_one(selector, Static).render())
+
+
+def visible_text(app, selector="#message"):
+    """What the widget shows on the screen now, line by line joined: text beyond its height is not in it."""
+    widget = app.screen.query_one(selector)
+    width, height = widget.outer_size
+    return "\n".join(strip.text.rstrip() for strip in widget.render_lines(Region(0, 0, width, height)))
