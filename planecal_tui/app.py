@@ -41,6 +41,7 @@ SCREENS = (
 ACTIONS = (
     ("Generate path", "sampling", "generate", "plan the poses of a sampling run (ctrl+g)"),
     ("Move", "sampling", "move", "run the generated path (ctrl+r)"),
+    ("Resume sample file", "sampling", "resume", "continue a stopped sample file (ctrl+o)"),
     ("Open sample file", "optimization", "open", "pick the sample file to calibrate (ctrl+o)"),
     ("Run calibration", "optimization", "run", "fit the model to the sample file (ctrl+r)"),
     ("Save calibrated profile", "optimization", "save", "write the calibrated profile (ctrl+s)"),

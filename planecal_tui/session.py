@@ -230,8 +230,10 @@ class Session:
         """
         return self._in_planner(plan_move, kind, seed)
 
-    def plan_samples(self, poses: CheckedPoses, bias_mm: float = 0.0) -> Plan:
+    def plan_samples(self, poses: CheckedPoses, bias_mm: float = 0.0, skip: int = 0) -> Plan:
         """`planecal_core.workflows.plan_samples` from where the open cell's robot is (see `_in_planner`).
+
+        `skip` samples are in the resumed file already.
 
         Raises
         ------
@@ -240,7 +242,7 @@ class Session:
         InputError, PlanningError
             From the planner.
         """
-        return self._in_planner(plan_samples, poses, 0, bias_mm)
+        return self._in_planner(plan_samples, poses, skip, bias_mm)
 
     def _in_planner(self, step: Callable[..., P], *args: object) -> P:
         """``step(profile, position, *args)``, computed in a process of its own.

@@ -152,7 +152,7 @@ async def sample_and_optimize(tmp_path, cell, count, via_calibration):
         await pilot.press("enter")
         await pilot.pause()
         saved_path = tmp_path / "fast_nachi_mc70-calibrated.toml"
-        assert f"written to {saved_path}" in message(app)
+        assert f"Written to {saved_path}" in message(app)
 
     saved = load_profile(saved_path)
     truth = load_truth(truth_path)

@@ -34,10 +34,20 @@ from textual.widgets import (
     TabPane,
 )
 
-from planecal_core import PlanecalError, Profile
+from planecal_core import InputError, PlanecalError, Profile, SampleWriter
 from planecal_core.hal import Cell
 from planecal_core.sampling import Plan, PlanKind, RunEventKind, SamplingRun, measure_distance_bias, run_plan
-from planecal_core.workflows import CheckedPoses, PoseRequest, check_poses, drain, options, simulated_truth
+from planecal_core.workflows import (
+    CheckedPoses,
+    PoseRequest,
+    SamplingCheck,
+    SamplingRequest,
+    check_poses,
+    check_sampling,
+    drain,
+    options,
+    simulated_truth,
+)
 from planecal_core.workflows.sampling import Seed
 
 from ..base import SessionScreen
@@ -46,6 +56,7 @@ from ..fields import FieldError, read_field
 from ..session import CellChoice, Session
 from ..widgets import CellSettings, CellState, Check, Choice, JointReadout, RunProgress, SafetyBanner, SampleTable
 from ..work import Failed, deliver
+from .path_dialog import PathDialog
 
 KINDS = ((PlanKind.HOME, "To home"), (PlanKind.CALIBRATION, "To calibration position"),
          (PlanKind.SAMPLES, "Sampling"))
@@ -61,12 +72,17 @@ class SamplingScreen(SessionScreen):
         The path Move runs.
     last_run : SamplingRun or None
         The run this screen shows, kept when it ends.
+    resume : Path or None
+        The sample file chosen to continue (ctrl+o): Generate plans the poses
+        it still lacks, Move appends to it.
     """
 
     DEFAULT_CSS = stylesheet(__file__)
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("ctrl+g", "generate", "Generate"),
         Binding("ctrl+r", "move", "Move"),
+        # "Open" as on the optimization screen (a sample file, here to continue it): "Resume" would not fit 80 columns.
+        Binding("ctrl+o", "resume", "Open"),
         # Stop wins over every widget. While something moves the app's own
         # Esc, space and ctrl+c stop it, on every screen; this one also
         # freezes a held delta when no run is under way.
@@ -85,12 +101,16 @@ class SamplingScreen(SessionScreen):
         """The cell could not be opened."""
 
     class Planned(Message):
-        """A path is ready; `bias_mm` is the distance bias it allows for, when one was read."""
+        """A path is ready; `bias_mm` is the distance bias it allows for, when one was read.
 
-        def __init__(self, plan: Plan, bias_mm: float | None, settings: int) -> None:
+        `check` is the resumed file, checked and held locked for the run (None for a new file).
+        """
+
+        def __init__(self, plan: Plan, bias_mm: float | None, check: SamplingCheck | None, settings: int) -> None:
             super().__init__()
             self.plan = plan
             self.bias_mm = bias_mm
+            self.check = check
             self.settings = settings
 
     class PlanFailed(Failed):
@@ -113,8 +133,13 @@ class SamplingScreen(SessionScreen):
         # Counts the changes of the controls that make the path: a path made
         # from other settings than the ones on screen is never run.
         self._settings = 0
-        self.out: str | None = None
+        self.out: Path | None = None
+        # Samples the file held before the run (a resumed file).
+        self._before = 0
         self.last_run: SamplingRun | None = None
+        self.resume: Path | None = None
+        # The resumed file of the path generated, locked until Move hands it to the run.
+        self._check: SamplingCheck | None = None
         self._generation: int | None = None
         # The robot stands where a move to the calibration position ended: a
         # sampling path planned now allows for the distance bias read here.
@@ -251,16 +276,32 @@ class SamplingScreen(SessionScreen):
         index = self.query_one("#kind", RadioSet).pressed_index
         return KINDS[index][0]
 
-    def _poses(self, profile: Profile, seed: Seed) -> CheckedPoses:
+    def _pose_request(self, seed: Seed) -> PoseRequest:
         """The poses the controls ask for; `FieldError` names a bad control."""
         count = read_field(self.query_one("#count", Input), "Samples/plate", options.samples_per_plane)
         fixed = read_field(self.query_one("#fixed", Input), "Fixed distance", options.fixed_distance_mm)
-        request = PoseRequest(count, fixed_distance_mm=fixed, random_orientation=self.query_one("#random",
-                              Checkbox).value, planes=self.query_one("#planes", Input).value.strip(), seed=seed)
+        return PoseRequest(count, fixed_distance_mm=fixed, random_orientation=self.query_one("#random",
+                           Checkbox).value, planes=self.query_one("#planes", Input).value.strip(), seed=seed)
+
+    def _poses(self, profile: Profile, request: PoseRequest) -> CheckedPoses:
+        """`request` checked; `FieldError` says what is wrong with it."""
         try:
             return check_poses(profile, request)
         except PlanecalError as exc:
             raise FieldError(str(exc)) from None
+
+    def _out(self) -> Path | None:
+        """The Output field's file (None when empty)."""
+        text = self.query_one("#out", Input).value.strip()
+        return Path(text) if text else None
+
+    def _exists(self, out: Path | None) -> bool:
+        """`out` is a file that a new run would refuse; the message offers to resume it."""
+        if out is None or self.resume is not None or not out.exists():
+            return False
+        self._say(f"{out}: file exists. Resume it with ctrl+o (it is continued up to Samples/plate on each "
+                  "plate), or change Output.", error=True)
+        return True
 
     def action_generate(self) -> None:
         """Plan the chosen path from where the robot is, in a worker."""
@@ -268,23 +309,35 @@ class SamplingScreen(SessionScreen):
         if session.moving:
             self._say("A move is under way; stop it first (Esc).", error=True)
             return
-        if session.link is None:
+        link = session.link
+        if link is None:
             self._say("Not connected to the cell (see the Settings tab).", error=True)
             return
         kind = self._kind()
         # A seeded cell plans reproducibly; the real one at random unless asked.
         base = session.cell.plan_seed
         seed = None if base is None else (base, self.plan_count + 1)
+        resume = None
         try:
-            poses = self._poses(session.link.profile, seed) if kind is PlanKind.SAMPLES else None
+            poses = None
+            if kind is PlanKind.SAMPLES:
+                request = self._pose_request(seed)
+                poses = self._poses(link.profile, request)
+                if self.resume is not None:
+                    choice = session.cell
+                    resume = SamplingRequest(link.profile, choice.spec, self.resume, request, resume=True,
+                                             period=choice.period, reply_timeout=choice.reply_timeout)
         except FieldError as exc:
             # The path of earlier settings is not the one asked for now.
             self._forget_plan("No path.")
             self._say(str(exc), error=True)
             return
+        if poses is not None and self._exists(self._out()):
+            self._forget_plan("No path.")
+            return
         self.plan_count += 1
         self._forget_plan("Generating the path ...")
-        self._make_plan(session, kind, seed, poses, self._at_calibration, self._settings)
+        self._make_plan(session, kind, seed, poses, resume, self._at_calibration, self._settings)
 
     @on(Input.Changed, "#count, #fixed, #planes")
     @on(RadioSet.Changed, "#kind")
@@ -297,34 +350,55 @@ class SamplingScreen(SessionScreen):
 
     @work(thread=True, exclusive=True, group="plan", exit_on_error=False)
     def _make_plan(self, session: Session, kind: PlanKind, seed: Seed, poses: CheckedPoses | None,
-                   read_bias: bool, settings: int) -> None:
-        def plan() -> tuple[Plan, float | None]:
+                   resume: SamplingRequest | None, read_bias: bool, settings: int) -> None:
+        def plan() -> tuple[Plan, float | None, SamplingCheck | None]:
             if poses is None:
-                return session.plan_move(kind, seed), None
-            link = session.link
-            bias = measure_distance_bias(link) if read_bias and link is not None else None
-            return session.plan_samples(poses, bias or 0.0), bias
+                return session.plan_move(kind, seed), None, None
+            # A resumed file is checked as `planecal sample --resume` checks it, and stays locked until the run.
+            check = None if resume is None else check_sampling(resume)
+            try:
+                if check is not None and check.complete:
+                    raise InputError(f"{check.request.out}: already holds {check.skip} samples of the "
+                                     f"{check.poses.wanted} asked for: nothing to resume")
+                link = session.link
+                bias = measure_distance_bias(link) if read_bias and link is not None else None
+                skip = 0 if check is None else check.skip
+                return session.plan_samples(poses if check is None else check.poses, bias or 0.0, skip), bias, check
+            except BaseException:
+                if check is not None:
+                    check.close()
+                raise
 
-        deliver(self, plan, lambda made: self.Planned(*made, settings), self.PlanFailed)
+        def discard(made: tuple[Plan, float | None, SamplingCheck | None]) -> None:
+            if made[2] is not None:
+                made[2].close()
+
+        deliver(self, plan, lambda made: self.Planned(*made, settings), self.PlanFailed, discard=discard)
 
     @on(Planned)
     def _planned(self, message: Planned) -> None:
         if message.settings != self._settings:
+            if message.check is not None:
+                message.check.close()
             self._forget_plan("The settings changed while the path was made: Generate it again (ctrl+g).")
             return
         plan = message.plan
         self.plan = plan
+        self._check = message.check
         minutes, seconds = divmod(int(round(plan.duration_s)), 60)
         what = {PlanKind.HOME: "to home", PlanKind.CALIBRATION: "to the calibration position"}.get(
             plan.kind, f"{len(plan)} samples")
         text = Text(f"Path {what}: {plan.via_points} via points, about {minutes} min {seconds:02d} s")
+        if message.check is not None:
+            text.append(f"\ncontinuing {message.check.request.out.name} ({message.check.skip} samples in it)")
         if plan.reads_laser:
             text.append(f"\n{plan.rejected} poses rejected by the collision check, {plan.unreachable} unreachable")
         if message.bias_mm is not None:
             text.append(f"\nreadings {message.bias_mm:+.1f} mm off nominal")
         self.query_one("#plan-info", Static).update(text)
         self.query_one("#move", Button).disabled = False
-        self._say("Path ready. Hold the enabling switch on the teach pendant and Move (ctrl+r).")
+        warnings = "" if message.check is None else "".join(f" {w}." for w in message.check.warnings)
+        self._say(f"Path ready.{warnings} Hold the enabling switch on the teach pendant and Move (ctrl+r).")
 
     @on(PlanFailed)
     def _plan_failed(self, message: PlanFailed) -> None:
@@ -333,6 +407,9 @@ class SamplingScreen(SessionScreen):
 
     def _forget_plan(self, text: str) -> None:
         self.plan = None
+        if self._check is not None:  # the resumed file is free again
+            self._check.close()
+            self._check = None
         self.query_one("#move", Button).disabled = True
         self.query_one("#plan-info", Static).update(text)
 
@@ -347,20 +424,32 @@ class SamplingScreen(SessionScreen):
         if self.plan is None or link is None or profile is None:
             self._say("Generate a path first (ctrl+g).", error=True)
             return
-        out = None
+        out: Path | None = None
+        target: str | Path | SampleWriter | None = None
+        before = 0
         if self.plan.reads_laser:
-            field = self.query_one("#out", Input)
-            if not field.value.strip():
-                field.value = str(_new_sample_file(session.sample_dir))
-            out = field.value.strip()
+            if self._check is not None:
+                # The resumed file, checked and locked at Generate: the run appends to it and closes it.
+                out, target, before = self._check.request.out, self._check.writer, self._check.skip
+                self._check = None
+            else:
+                field = self.query_one("#out", Input)
+                if not field.value.strip():
+                    field.value = str(_new_sample_file(session.sample_dir))
+                out = target = Path(field.value.strip())
+                if self._exists(out):
+                    return
         comments = [f"profile {profile.path or profile.name}", session.cell.describe()]
         try:
-            session.run = run_plan(link, self.plan, out=out, comments=comments)
+            session.run = run_plan(link, self.plan, out=target, comments=comments)
         except PlanecalError as exc:
+            if isinstance(target, SampleWriter):
+                target.close()
+                self._forget_plan("No path: Generate it again (ctrl+g).")
             self._say(str(exc), error=True)
             return
         self._at_calibration = False
-        self.out = out
+        self.out, self._before = out, before
         self.last_run = session.run
         if out is not None:
             self.query_one(SampleTable).clear()
@@ -415,26 +504,61 @@ class SamplingScreen(SessionScreen):
         self._set_running(False)
         snap = run.snapshot()
         self._forget_plan("No path: the robot has moved; Generate a new one (ctrl+g).")
-        if self.out is not None:
-            # The next run writes a new file (this one is offered to the optimization).
+        out, before = self.out, self._before
+        self.resume, self._before = None, 0
+        if out is not None:
+            # The next run writes a new file (this one is offered to the optimization, and to resume).
             self.query_one("#out", Input).value = ""
-            if snap.samples + snap.bad_reads:
-                out = Path(self.out)
+            if out.exists():
                 session.last_samples = out
                 truth = simulated_truth(run.cell)
                 if truth is not None:
                     session.truths[out.resolve()] = truth
         if snap.fault:
             return
+        added = f"{snap.samples} samples, {snap.bad_reads} bad reads"
+        if before:
+            added += f" added to the {before} before"
         if snap.stopped:
-            kept = f"; {snap.samples} samples, {snap.bad_reads} bad reads kept in {self.out}" if self.out else ""
+            kept = f"; {added} kept in {out}: ctrl+o resumes it" if out is not None else ""
             self._say(f"Stopped after {snap.done} of {snap.total} poses{kept}.", error=True)
         elif run.plan.reads_laser:
-            self._say(f"Done: {snap.samples} samples, {snap.bad_reads} bad reads, in {self.out}. "
-                      "Optimize them with F4.")
+            self._say(f"Done: {added}, in {out}. Optimize them with F4.")
         else:
             self._at_calibration = run.plan.kind is PlanKind.CALIBRATION
             self._say("Done: position reached.")
+
+    def action_resume(self) -> None:
+        """Choose a sample file to continue: the Output field's, or the one sampled last, by default."""
+        session = self.session
+        if session.moving:
+            self._say("A move is under way; stop it first (Esc).", error=True)
+            return
+        out = self._out()
+        default = out if out is not None and out.is_file() else session.last_samples
+        suggestions = [("sampled last", session.last_samples)] if session.last_samples is not None else []
+        self.app.push_screen(PathDialog("Continue a sample file (resume)", default=default, suggestions=suggestions,
+                                        browse=session.sample_dir), self._resume_chosen)
+
+    def _resume_chosen(self, path: Path | None) -> None:
+        if path is None:
+            return
+        self.resume = path
+        self.query_one("#out", Input).value = str(path)
+        self.query_one("#kind-samples", Choice).value = True
+        self._settings += 1
+        self._forget_plan(f"Resume {path.name}: Generate (ctrl+g) the poses it still lacks.")
+        self._say(f"Resuming {path}: Generate (ctrl+g) plans the rest, up to Samples/plate on each plate; Move "
+                  "appends to the file.")
+
+    @on(Input.Changed, "#out")
+    def _output_changed(self, event: Input.Changed) -> None:
+        """Another Output than the file being resumed: a new file, and the resumed path is not its path."""
+        if self.resume is not None and event.value.strip() != str(self.resume):
+            self.resume = None
+            self._settings += 1
+            if self.plan is not None:
+                self._forget_plan("The output changed: Generate the path again (ctrl+g) before Move.")
 
     def _say(self, message: str, error: bool = False) -> None:
         self.query_one("#message", Static).update(Text(message, style="bold red" if error else ""))
