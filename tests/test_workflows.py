@@ -4,6 +4,7 @@ import dataclasses
 import json
 import re
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from planecal_core.cli import main
 from planecal_core.errors import InputError
 from planecal_core.hal import CellSpec
 from planecal_core.profile import load_profile
+from planecal_core.sampling import PlanTarget, SampleRow
 from planecal_core.solver import SolverOptions
 from planecal_core.truth import load_truth
 from planecal_core.workflows import (
@@ -32,6 +34,7 @@ from planecal_core.workflows import (
     choose_subset_sizes,
     open_profile,
     options,
+    plate_tallies,
     save_calibrated_profile,
     start_sampling,
     write_report,
@@ -76,6 +79,20 @@ def test_saving_makes_a_missing_folder_only_when_asked(mc70, tmp_path):
     (tmp_path / "a-file").write_text("")
     with pytest.raises(InputError, match="cannot make folder .*a-file"):
         save_calibrated_profile(outcome, tmp_path / "a-file" / "calibrated.toml", create_folder=True)
+
+
+def test_plate_tallies_count_samples_and_bad_reads_and_warn_beyond_a_fifth():
+    targets = [PlanTarget(np.zeros(6, np.int64), np.zeros(6, np.int64), np.zeros(6), plane=k) for k in (0, 1, 2)
+               for _ in range(5)]
+    plan = SimpleNamespace(targets=[PlanTarget(np.zeros(6, np.int64), np.zeros(6, np.int64), np.zeros(6)), *targets])
+    bad = {(1, 0), (2, 0), (2, 1)}  # (plate, n): one of 5 on plate 1 (a fifth: no warning), two on plate 2
+    rows = [SampleRow(i, np.zeros(6, np.int64), None if (plate, n) in bad else 80.0, plate)
+            for i, (plate, n) in enumerate(((p, n) for p in (1, 2, 3) for n in range(4)), 1)]
+    tallies = plate_tallies(plan, rows)
+    assert [(t.plate, t.planned, t.samples, t.bad_reads, t.lossy) for t in tallies] == [
+        (1, 5, 3, 1, False), (2, 5, 2, 2, True), (3, 5, 4, 0, False)]
+    assert [t.warning() for t in tallies] == [
+        "", "plate 2: 2 of its 5 poses bad reads (more than 20%): check the laser's range there", ""]
 
 
 def test_solver_overrides_are_the_solver_options_by_name():

@@ -25,7 +25,8 @@ from __future__ import annotations
 import math
 import queue
 import threading
-from collections.abc import Iterator
+from collections import Counter
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
@@ -223,6 +224,66 @@ def skipped_poses(plan: Plan, poses: CheckedPoses) -> tuple[list[str], str]:
     lines = [f"{given.where(s.index)}: pose skipped: {s.reason}" for s in plan.skipped]
     return lines, (f"{len(plan.skipped)} poses skipped ({plan.rejected} rejected by the collision check, "
                    f"{plan.unreachable} beyond the joint limits)")
+
+
+#: A plate whose bad reads are more than this share of the poses planned on it is warned about: its
+#: samples no longer spread as planned (the laser out of range there, a plate moved or dirty).
+PLATE_LOSS_WARNING = 0.2
+
+
+@dataclass(frozen=True)
+class PlateTally:
+    """A run's samples and bad reads on one plate, against the poses its plan has there.
+
+    Attributes
+    ----------
+    plate : int
+        1-based.
+    planned : int
+        Poses of the plan on the plate.
+    samples, bad_reads : int
+        Taken so far.
+    """
+
+    plate: int
+    planned: int
+    samples: int = 0
+    bad_reads: int = 0
+
+    @property
+    def lossy(self) -> bool:
+        """More than `PLATE_LOSS_WARNING` of the plate's planned poses were bad reads."""
+        return self.bad_reads > PLATE_LOSS_WARNING * self.planned
+
+    def warning(self) -> str:
+        """One sentence on a `lossy` plate ("" otherwise)."""
+        if not self.lossy:
+            return ""
+        return (f"plate {self.plate}: {self.bad_reads} of its {self.planned} poses bad reads (more than "
+                f"{PLATE_LOSS_WARNING:.0%}): check the laser's range there")
+
+
+def plate_tallies(plan: Plan, rows: Iterable[SampleRow]) -> tuple[PlateTally, ...]:
+    """Samples and bad reads per plate of a sampling run's `rows`, one `PlateTally` per plate the plan visits.
+
+    Parameters
+    ----------
+    plan : Plan
+        The run's plan (its targets name their plates).
+    rows : iterable of SampleRow
+        The run's samples so far (its ``SAMPLE`` events' rows).
+
+    Returns
+    -------
+    tuple of PlateTally
+        By plate number.
+    """
+    planned = Counter(t.plane + 1 for t in plan.targets if t.plane is not None)
+    samples: Counter[int] = Counter()
+    bad: Counter[int] = Counter()
+    for row in rows:
+        (bad if row.distance_mm is None else samples)[row.plane] += 1
+    return tuple(PlateTally(k, planned[k], samples[k], bad[k]) for k in sorted(planned))
 
 
 def simulated_truth(cell: Cell) -> CellTruth | None:
@@ -640,6 +701,7 @@ def start_sampling(request: SamplingRequest, checked: SamplingCheck | None = Non
     return SamplingSession(check_sampling(request) if checked is None else checked).start()
 
 
-__all__ = ["MOTION", "SAFETY", "CheckedPoses", "PoseRequest", "SamplingCheck", "SamplingOutcome", "SamplingRequest",
-           "SamplingSession", "SessionEvent", "SessionEventKind", "SessionPhase", "SessionSnapshot", "check_poses",
-           "check_sampling", "drain", "plan_move", "plan_samples", "simulated_truth", "skipped_poses", "start_sampling"]
+__all__ = ["MOTION", "PLATE_LOSS_WARNING", "SAFETY", "CheckedPoses", "PlateTally", "PoseRequest", "SamplingCheck",
+           "SamplingOutcome", "SamplingRequest", "SamplingSession", "SessionEvent", "SessionEventKind", "SessionPhase",
+           "SessionSnapshot", "check_poses", "check_sampling", "drain", "plan_move", "plan_samples", "plate_tallies",
+           "simulated_truth", "skipped_poses", "start_sampling"]

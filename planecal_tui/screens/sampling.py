@@ -36,7 +36,15 @@ from textual.widgets import (
 
 from planecal_core import InputError, PlanecalError, Profile, SampleWriter
 from planecal_core.hal import Cell
-from planecal_core.sampling import Plan, PlanKind, RunEventKind, SamplingRun, measure_distance_bias, run_plan
+from planecal_core.sampling import (
+    Plan,
+    PlanKind,
+    RunEventKind,
+    SampleRow,
+    SamplingRun,
+    measure_distance_bias,
+    run_plan,
+)
 from planecal_core.workflows import (
     CheckedPoses,
     PoseRequest,
@@ -46,6 +54,7 @@ from planecal_core.workflows import (
     check_sampling,
     drain,
     options,
+    plate_tallies,
     simulated_truth,
 )
 from planecal_core.workflows.sampling import Seed
@@ -54,7 +63,17 @@ from ..base import SessionScreen
 from ..css import stylesheet
 from ..fields import FieldError, read_field
 from ..session import CellChoice, Session
-from ..widgets import CellSettings, CellState, Check, Choice, JointReadout, RunProgress, SafetyBanner, SampleTable
+from ..widgets import (
+    CellSettings,
+    CellState,
+    Check,
+    Choice,
+    JointReadout,
+    PlateCounts,
+    RunProgress,
+    SafetyBanner,
+    SampleTable,
+)
 from ..work import Failed, deliver
 from .path_dialog import PathDialog
 
@@ -136,6 +155,9 @@ class SamplingScreen(SessionScreen):
         self.out: Path | None = None
         # Samples the file held before the run (a resumed file).
         self._before = 0
+        # The rows of the sampling run shown, for the counts per plate; the plates warned about.
+        self._rows: list[SampleRow] = []
+        self._warned: set[int] = set()
         self.last_run: SamplingRun | None = None
         self.resume: Path | None = None
         # The resumed file of the path generated, locked until Move hands it to the run.
@@ -176,6 +198,7 @@ class SamplingScreen(SessionScreen):
                     yield CellState(id="cell-state")
                     yield JointReadout(id="joints")
                     yield RunProgress(id="progress")
+                    yield PlateCounts(id="plates")
                 with TabPane("Samples", id="samples"):
                     yield SampleTable(id="sample-table")
                 with TabPane("Settings", id="settings"):
@@ -453,6 +476,8 @@ class SamplingScreen(SessionScreen):
         self.last_run = session.run
         if out is not None:
             self.query_one(SampleTable).clear()
+            self._rows, self._warned = [], set()
+            self.query_one(PlateCounts).show(plate_tallies(self.plan, ()))
         self._set_running(True)
         self._say("Moving: the robot moves while the enabling switch is held. Stop: Esc or space.")
 
@@ -492,11 +517,22 @@ class SamplingScreen(SessionScreen):
         for event in drain(run.events):
             if event.kind is RunEventKind.SAMPLE and event.row is not None:
                 self.query_one(SampleTable).add_sample(event.row)
+                self._count(run, event.row)
             elif event.kind is RunEventKind.FAULT:
                 self._say(f"Fault: {event.message}. Motion stopped; the samples so far are in the file.", error=True)
             elif event.kind is RunEventKind.DONE:
                 self._finished(run)
                 return
+
+    def _count(self, run: SamplingRun, row: SampleRow) -> None:
+        """Count `row` on its plate; a plate that loses too many poses is said at once."""
+        self._rows.append(row)
+        tallies = plate_tallies(run.plan, self._rows)
+        self.query_one(PlateCounts).show(tallies)
+        for tally in tallies:
+            if tally.lossy and tally.plate not in self._warned:
+                self._warned.add(tally.plate)
+                self._say(f"Warning: {tally.warning()}.", error=True)
 
     def _finished(self, run: SamplingRun) -> None:
         session = self.session
@@ -523,7 +559,11 @@ class SamplingScreen(SessionScreen):
             kept = f"; {added} kept in {out}: ctrl+o resumes it" if out is not None else ""
             self._say(f"Stopped after {snap.done} of {snap.total} poses{kept}.", error=True)
         elif run.plan.reads_laser:
-            self._say(f"Done: {added}, in {out}. Optimize them with F4.")
+            lossy = [t.warning() for t in plate_tallies(run.plan, self._rows) if t.lossy]
+            if lossy:
+                self._say(f"Done: {added}, in {out}. Warning: {'; '.join(lossy)}.", error=True)
+            else:
+                self._say(f"Done: {added}, in {out}. Optimize them with F4.")
         else:
             self._at_calibration = run.plan.kind is PlanKind.CALIBRATION
             self._say("Done: position reached.")

@@ -4,6 +4,7 @@ from .cell_settings import CellSettings
 from .cell_state import CellState
 from .joint_readout import JointReadout
 from .parameter_table import ParameterTable
+from .plate_counts import PlateCounts
 from .plot_view import PlotView
 from .quality_report import QualityReport
 from .result_summary import ResultSummary
@@ -20,6 +21,7 @@ __all__ = [
     "Choice",
     "JointReadout",
     "ParameterTable",
+    "PlateCounts",
     "PlotView",
     "QualityReport",
     "ResultSummary",
