@@ -149,7 +149,9 @@ class PlanecalApp(SessionApp):
 
     def action_help(self) -> None:
         """The keys of this screen and of the app."""
-        screen_keys = [(b.binding.key_display or b.binding.key, b.binding.description)
+        # A footer label kept short for 80 columns says the rest in its tooltip.
+        screen_keys = [(b.binding.key_display or b.binding.key,
+                        f"{b.binding.description}: {b.binding.tooltip}" if b.binding.tooltip else b.binding.description)
                        for b in self.screen.active_bindings.values()
                        if b.node is self.screen and b.binding.show and b.binding.description]
         title = next((label for mode, _, label, _ in SCREENS if mode == self.current_mode), "planecal")

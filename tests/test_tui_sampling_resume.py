@@ -5,7 +5,7 @@ import asyncio
 from textual.widgets import Input
 
 from planecal_core import load_samples
-from planecal_tui.screens import PathDialog
+from planecal_tui.screens import HelpDialog, PathDialog
 from tests.support.tui import message, type_into, wait_until
 from tests.test_tui_sampling import connected, generate, run_to_end, sim_app
 
@@ -96,3 +96,12 @@ async def test_a_complete_file_has_nothing_to_resume(tmp_path):
         await pilot.press("ctrl+g")
         await wait_until(pilot, lambda: "No path." in str(screen.query_one("#plan-info").render()), "the refusal")
         assert f"{out}: already holds {taken} samples of the {taken} asked for: nothing to resume" in message(app)
+
+
+async def test_the_help_says_what_open_does_on_the_sampling_screen(tmp_path):
+    app = sim_app(tmp_path)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await connected(app, pilot)
+        await pilot.press("f1")
+        await wait_until(pilot, lambda: isinstance(app.screen, HelpDialog), "the help")
+        assert dict(app.screen.keys)["ctrl+o"] == "Open: continue a sample file a stop cut short (resume)"

@@ -101,7 +101,7 @@ class SamplingScreen(SessionScreen):
         Binding("ctrl+g", "generate", "Generate"),
         Binding("ctrl+r", "move", "Move"),
         # "Open" as on the optimization screen (a sample file, here to continue it): "Resume" would not fit 80 columns.
-        Binding("ctrl+o", "resume", "Open"),
+        Binding("ctrl+o", "resume", "Open", tooltip="continue a sample file a stop cut short (resume)"),
         # Stop wins over every widget. While something moves the app's own
         # Esc, space and ctrl+c stop it, on every screen; this one also
         # freezes a held delta when no run is under way.
