@@ -63,6 +63,21 @@ def test_optimization(snap_compare, home, size, tab):
     assert snap_compare(app, terminal_size=size, run_before=run)
 
 
+def test_optimization_of_too_few_samples(snap_compare, home):
+    """13 samples for 12 parameters: the Quality tab says FAILED, why, and what the data cannot tell."""
+    lines = (home / "examples" / "mc70_samples.txt").read_text().splitlines(keepends=True)
+    data = [i for i, line in enumerate(lines) if line[:1].isdigit()]
+    (home / "thirteen.txt").write_text("".join(lines[:data[12] + 1]))
+    app = make_app(profile="profiles/nachi_mc70.toml", samples="thirteen.txt", start="optimization")
+
+    async def run(pilot):
+        await pilot.press("ctrl+r")
+        await settle(pilot)
+        await still(pilot)
+
+    assert snap_compare(app, terminal_size=(80, 24), run_before=run)
+
+
 @pytest.mark.parametrize("tab, size", [("live", (80, 24)), ("live", (120, 40)), ("settings", (80, 24))],
                          ids=lambda v: f"{v[0]}x{v[1]}" if isinstance(v, tuple) else v)
 def test_sampling(snap_compare, home, size, tab):
