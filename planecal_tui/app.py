@@ -41,6 +41,7 @@ SCREENS = (
 ACTIONS = (
     ("Generate path", "sampling", "generate", "plan the poses of a sampling run (ctrl+g)"),
     ("Move", "sampling", "move", "run the generated path (ctrl+r)"),
+    ("Resume sample file", "sampling", "resume", "continue a stopped sample file (ctrl+o)"),
     ("Open sample file", "optimization", "open", "pick the sample file to calibrate (ctrl+o)"),
     ("Run calibration", "optimization", "run", "fit the model to the sample file (ctrl+r)"),
     ("Save calibrated profile", "optimization", "save", "write the calibrated profile (ctrl+s)"),
@@ -148,7 +149,9 @@ class PlanecalApp(SessionApp):
 
     def action_help(self) -> None:
         """The keys of this screen and of the app."""
-        screen_keys = [(b.binding.key_display or b.binding.key, b.binding.description)
+        # A footer label kept short for 80 columns says the rest in its tooltip.
+        screen_keys = [(b.binding.key_display or b.binding.key,
+                        f"{b.binding.description}: {b.binding.tooltip}" if b.binding.tooltip else b.binding.description)
                        for b in self.screen.active_bindings.values()
                        if b.node is self.screen and b.binding.show and b.binding.description]
         title = next((label for mode, _, label, _ in SCREENS if mode == self.current_mode), "planecal")

@@ -4,7 +4,9 @@ from .cell_settings import CellSettings
 from .cell_state import CellState
 from .joint_readout import JointReadout
 from .parameter_table import ParameterTable
+from .plate_counts import PlateCounts
 from .plot_view import PlotView
+from .quality_report import QualityReport
 from .result_summary import ResultSummary
 from .run_progress import RunProgress
 from .safety_banner import SafetyBanner
@@ -19,7 +21,9 @@ __all__ = [
     "Choice",
     "JointReadout",
     "ParameterTable",
+    "PlateCounts",
     "PlotView",
+    "QualityReport",
     "ResultSummary",
     "RunProgress",
     "SafetyBanner",
