@@ -15,8 +15,9 @@ from .transforms import cross, dh_transforms
 D, A, ALPHA, THETA = range(4)
 
 
-def link_frames(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
-    """The top three rows of every link's frame in the base frame, column by column, samples last.
+def link_frames(dh: NDArray[np.float64], qs: ArrayLike,
+                base: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """The top three rows of every link's frame in the world frame, column by column, samples last.
 
     The layout of the model's vectorised evaluation: each column of each
     frame is a contiguous ``(3, n_samples)`` block, so that a batch costs a
@@ -28,6 +29,9 @@ def link_frames(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
         Rows ``(d, a, alpha, theta)``, m and rad.
     qs : ndarray, shape (n_samples, n_joints)
         Joint angles, rad.
+    base : ndarray, shape (4, 4), optional
+        The robot's base frame in the world (``[robot] base``); None: the
+        world is the base frame.
 
     Returns
     -------
@@ -40,7 +44,8 @@ def link_frames(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
     angles = (qs + dh[:, THETA]).T
     cosines, sines = np.cos(angles), np.sin(angles)
     frames = np.empty((n_joints + 1, 4, 3, n_samples))
-    frames[0] = np.eye(4, 3)[:, :, None]
+    # Each link turns and moves the previous frame's own axes: a base that starts the chain carries every frame.
+    frames[0] = (np.eye(4, 3) if base is None else base[:3].T)[:, :, None]
     scratch = np.empty((3, n_samples))
     for i in range(n_joints):
         # Link i is Rot_z(q + theta) Trans_z(d) Trans_x(a) Rot_x(alpha): turn the previous frame's x and y
@@ -64,8 +69,9 @@ def link_frames(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
     return frames
 
 
-def link2base_transforms(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
-    """Frames of every link in the base frame.
+def link2base_transforms(dh: NDArray[np.float64], qs: ArrayLike,
+                         base: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """Frames of every link in the base frame (or, with `base`, in the world).
 
     For a few poses at a time (inverse kinematics, the collision check):
     a stack of 4x4 products takes fewer numpy calls than `link_frames`, which
@@ -77,6 +83,8 @@ def link2base_transforms(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.f
         Rows ``(d, a, alpha, theta)``, m and rad.
     qs : ndarray, shape (n_samples, n_joints)
         Joint angles, rad.
+    base : ndarray, shape (4, 4), optional
+        The base frame in the world; None: identity.
 
     Returns
     -------
@@ -95,25 +103,28 @@ def link2base_transforms(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.f
     links[:, :, 0] = c * constants[:, 0] - s * constants[:, 1]
     links[:, :, 1] = s * constants[:, 0] + c * constants[:, 1]
     frames = np.empty((n_samples, n_joints + 1, 4, 4))
-    frames[:, 0] = np.eye(4)
+    frames[:, 0] = np.eye(4) if base is None else base
     for i in range(n_joints):
         np.matmul(frames[:, i], links[:, i], out=frames[:, i + 1])
     return frames
 
 
-def flange2base_transforms(dh: NDArray[np.float64], qs: ArrayLike) -> NDArray[np.float64]:
-    """Flange pose in the base frame for a batch of joint vectors (eq. 6.1).
+def flange2base_transforms(dh: NDArray[np.float64], qs: ArrayLike,
+                           base: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """Flange pose in the base frame (or, with `base`, the world) for a batch of joint vectors (eq. 6.1).
 
     Parameters
     ----------
     dh : ndarray, shape (n_joints, 4)
     qs : ndarray, shape (n_samples, n_joints)
+    base : ndarray, shape (4, 4), optional
+        The base frame in the world; None: identity.
 
     Returns
     -------
     ndarray, shape (n_samples, 4, 4)
     """
-    return link2base_transforms(dh, qs)[:, -1]
+    return link2base_transforms(dh, qs, base)[:, -1]
 
 
 def flange2base(dh: NDArray[np.float64], q: ArrayLike) -> NDArray[np.float64]:

@@ -233,9 +233,10 @@ def joints_from_samples(samples: SampleSet, profile: Profile) -> NDArray[np.floa
 
 
 def beams_from_joints(
-    dh: NDArray[np.float64], qs: NDArray[np.float64], sensor_origin: NDArray[np.float64], beam: NDArray[np.float64]
+    dh: NDArray[np.float64], qs: NDArray[np.float64], sensor_origin: NDArray[np.float64], beam: NDArray[np.float64],
+    base: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Beam origins and directions in the base frame (seed eq. 6.15, 6.16).
+    """Beam origins and directions in the base frame, or the world with `base` (seed eq. 6.15, 6.16).
 
     Parameters
     ----------
@@ -246,6 +247,8 @@ def beams_from_joints(
         Beam origin in the flange frame, m.
     beam : ndarray, shape (3,)
         Unit beam direction in the flange frame (`beam_from_phi`).
+    base : ndarray, shape (4, 4), optional
+        The robot's base frame in the world (`Profile.base`); None: identity.
 
     Returns
     -------
@@ -253,7 +256,7 @@ def beams_from_joints(
         m.
     directions : ndarray, shape (n_samples, 3)
     """
-    flange2base = flange2base_transforms(dh, qs)
+    flange2base = flange2base_transforms(dh, qs, base)
     R = flange2base[:, :3, :3]
     return R @ sensor_origin + flange2base[:, :3, 3], R @ beam
 
@@ -271,7 +274,7 @@ class _Geometry:
     ----------
     frames : ndarray, shape (7, 4, 3, m)
     origins, beams, n_tildes : ndarray, shape (3, m)
-        Beam origins (m), directions and the plane vector of each sample, base frame.
+        Beam origins (m), directions and the plane vector of each sample, world frame.
     distances : ndarray, shape (m,)
     """
 
@@ -317,7 +320,7 @@ class BeamState:
 
     @property
     def frames(self) -> NDArray[np.float64]:
-        """Link frames in the base frame, shape (n_samples, 7, 4, 4)."""
+        """Link frames in the world frame, shape (n_samples, 7, 4, 4)."""
         columns = self._geometry.frames
         frames = np.zeros((columns.shape[-1], columns.shape[0], 4, 4))
         frames[:, :, :3, :] = columns.transpose(3, 0, 2, 1)
@@ -326,12 +329,12 @@ class BeamState:
 
     @property
     def origins(self) -> NDArray[np.float64]:
-        """Beam origins in the base frame, shape (n_samples, 3), m."""
+        """Beam origins in the world frame, shape (n_samples, 3), m."""
         return self._geometry.origins.T
 
     @property
     def beams(self) -> NDArray[np.float64]:
-        """Beam directions in the base frame, shape (n_samples, 3)."""
+        """Beam directions in the world frame, shape (n_samples, 3)."""
         return self._geometry.beams.T
 
     @property
@@ -355,25 +358,31 @@ class SystemModel:
     """Predicted distances and their parameter Jacobian for one cell.
 
     Every evaluation runs over the samples in chunks of `CHUNK`: its memory
-    is that of its result.
+    is that of its result. Plates live in the world frame; the robot's base
+    frame sits in it at `base` (``[robot] base``), fixed: every link frame,
+    and so every joint axis of the Jacobian, is carried into the world.
 
     Parameters
     ----------
     dh : ndarray, shape (6, 4)
     coupling : ndarray, shape (6, 6)
     layout : ParameterLayout
+    base : ndarray, shape (4, 4), optional
+        The base frame in the world; None: identity.
     """
 
-    def __init__(self, dh: NDArray[np.float64], coupling: NDArray[np.float64], layout: ParameterLayout) -> None:
+    def __init__(self, dh: NDArray[np.float64], coupling: NDArray[np.float64], layout: ParameterLayout,
+                 base: NDArray[np.float64] | None = None) -> None:
         self.dh = dh
         self.coupling = coupling
         self.layout = layout
+        self.base = base
 
     @classmethod
     def from_profile(cls, profile: Profile, joints: Sequence[int] | None = None) -> SystemModel:
         """The model of a profile, identifying `joints` (1-based; default: the profile's)."""
         layout = ParameterLayout(tuple(joints or profile.joints), len(profile.planes))
-        return cls(profile.dh, profile.coupling, layout)
+        return cls(profile.dh, profile.coupling, layout, profile.base)
 
     def initial_parameters(self, profile: Profile) -> NDArray[np.float64]:
         """Parameter vector of the profile's nominal values, shape (size,)."""
@@ -385,7 +394,7 @@ class SystemModel:
         """Frames, beams and distances of some samples (eq. 6.12-6.16); shapes as `_Geometry`'s."""
         lay = self.layout
         qs = (actuators + lay.offsets(x)) @ self.coupling.T
-        frames = link_frames(self.dh, qs)
+        frames = link_frames(self.dh, qs, self.base)
         R, position = frames[-1, :3], frames[-1, 3]
         o, z = x[lay.origin], beam_from_phi(x[lay.phi])
         origins = R[0] * o[0] + R[1] * o[1] + R[2] * o[2] + position

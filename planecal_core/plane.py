@@ -146,7 +146,7 @@ def distances_to_plane(n_tildes: NDArray[np.float64], origins: NDArray[np.float6
 
 @dataclass(frozen=True)
 class Plate:
-    """A plate (or an unbounded plane) in the base frame.
+    """A plate (or an unbounded plane) in the world frame (the robot's base frame unless ``[robot] base`` moves it).
 
     Its length runs along `x_axis` from `point`, its width along
     ``normal x x_axis``. The fields are also the keys of a profile's
@@ -293,6 +293,22 @@ class Plate:
         if x_axis is not None:
             x_axis = x_axis - np.dot(x_axis, normal) * normal
         return replace(self, normal=normal, point=project_onto_plane(self.point, n_tilde), x_axis=x_axis)
+
+    def transformed(self, b2a: NDArray[np.float64]) -> Plate:
+        """The plate given in frame b, in frame a.
+
+        Parameters
+        ----------
+        b2a : ndarray, shape (4, 4)
+            Frame b in frame a.
+
+        Returns
+        -------
+        Plate
+        """
+        R = b2a[:3, :3]
+        x_axis = None if self.x_axis is None else R @ self.x_axis
+        return replace(self, normal=R @ self.normal, point=R @ self.point + b2a[:3, 3], x_axis=x_axis)
 
     def problems(self) -> list[tuple[str, str]]:
         """What makes the plate unusable for the model, as (key, message) pairs ("" for the whole plate)."""

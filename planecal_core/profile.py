@@ -52,6 +52,7 @@ from .schema import (
     section,
     sections,
 )
+from .transforms import transform_from_xyz_rpy
 
 T = TypeVar("T")
 
@@ -127,6 +128,30 @@ class PlateTable(Record):
 
 
 @dataclass(frozen=True, kw_only=True)
+class BaseTable(Record):
+    """``[robot] base = { xyz = [x, y, z], rpy = [rx, ry, rz] }``: the robot's base frame in the world.
+
+    The world is the frame the plates (and measured points) are given in.
+    Fixed, not identified.
+
+    Attributes
+    ----------
+    xyz : ndarray, shape (3,)
+        The base origin in the world, m.
+    rpy : ndarray, shape (3,)
+        (rx, ry, rz), rad: the base's rotation is ``Rz(rz) Ry(ry) Rx(rx)``.
+    """
+
+    xyz: NDArray[np.float64] = key(Kind.ARRAY, (3,), default=[0.0, 0.0, 0.0])
+    rpy: NDArray[np.float64] = key(Kind.ARRAY, (3,), default=[0.0, 0.0, 0.0])
+
+    @property
+    def transform(self) -> NDArray[np.float64]:
+        """The base frame in the world, shape (4, 4) (`transforms.transform_from_xyz_rpy`)."""
+        return transform_from_xyz_rpy(self.xyz, self.rpy)
+
+
+@dataclass(frozen=True, kw_only=True)
 class RobotSection(Record):
     """``[robot]``.
 
@@ -137,12 +162,15 @@ class RobotSection(Record):
         Rows (d, a, alpha, theta), m and rad.
     joint_limits : ndarray, shape (6, 2)
         rad (``joint_limits_deg`` in the file).
+    base : BaseTable or None
+        The base frame in the world; None (left out): identity.
     """
 
     name: str = key(Kind.STRING)
     dh: NDArray[np.float64] = key(Kind.DH)
     joint_limits: NDArray[np.float64] = key(Kind.ARRAY, (6, 2), check=_ordered_pairs, name="joint_limits_deg",
                                             convert=DEGREES)
+    base: BaseTable | None = section(BaseTable, absent_none=True)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -335,7 +363,8 @@ class Profile(Record):
     tables). The model's values are also read-only attributes of the
     profile itself: `name`, `dh` (6, 4), `joint_limits` (6, 2) rad, `gain`,
     `zero` (6,), `coupling` (6, 6), `sensor_origin` (3,) m, `sensor_phi`
-    (2,) rad, `sensor_range` (2,) m and `joints` (the calibration's).
+    (2,) rad, `sensor_range` (2,) m, `joints` (the calibration's) and
+    `base` (4, 4), the robot's base frame in the world of the plates.
     Frozen: a changed profile is a new one (`with_calibration`,
     ``dataclasses.replace``).
 
@@ -376,6 +405,23 @@ class Profile(Record):
     sensor_phi = _Forward[NDArray[np.float64]]("sensor", "phi")
     sensor_range = _Forward[NDArray[np.float64]]("sensor", "range")
     joints = _Forward[tuple[int, ...]]("calibration", "joints")
+
+    @property
+    def base(self) -> NDArray[np.float64]:
+        """The robot's base frame in the world, shape (4, 4): identity unless ``[robot] base`` says otherwise."""
+        return np.eye(4) if self.robot.base is None else self.robot.base.transform
+
+    def in_robot_base(self) -> Profile:
+        """The same cell with the world moved onto the robot's base: plates in the base frame, the base identity.
+
+        For what plans in joint space from the plates (poses, inverse
+        kinematics, the collision check): they work in the robot's own frame.
+        """
+        if self.robot.base is None:
+            return self
+        world2base = np.linalg.inv(self.base).astype(np.float64)
+        return replace(self, robot=replace(self.robot, base=None),
+                       planes=tuple(plate.transformed(world2base) for plate in self.planes))
 
     def with_calibration(self, zero: ArrayLike, sensor_origin: ArrayLike, sensor_phi: ArrayLike,
                          n_tildes: ArrayLike, joints: tuple[int, ...] | None = None) -> Profile:

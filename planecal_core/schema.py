@@ -198,7 +198,7 @@ class Key:
 
     def default_value(self) -> Any:
         """The model's value when the document leaves the key out."""
-        if self.kind is Kind.TABLE:
+        if self.kind is Kind.TABLE and self.default is not None:
             assert self.record is not None
             return self.record()
         return self.to_model(self.default)
@@ -242,9 +242,15 @@ def key(kind: Kind, shape: tuple[int | None, ...] = (), *, default: Any = REQUIR
     return _field(Key(kind, shape, default, check, name, convert, aliases=aliases))
 
 
-def section(record: type[Record], *, name: str | None = None, required: bool = True) -> Any:
-    """A record field holding one record (a TOML section); optional ones default to the record's defaults."""
-    return _field(Key(Kind.TABLE, default=REQUIRED if required else {}, name=name, record=record))
+def section(record: type[Record], *, name: str | None = None, required: bool = True, absent_none: bool = False) -> Any:
+    """A record field holding one record (a TOML section); optional ones default to the record's defaults.
+
+    With `absent_none` the field is None when the document leaves it out
+    (and a None is not written back): a table whose absence means something
+    a reader should not see written out (``[robot] base``, identity).
+    """
+    default = None if absent_none else REQUIRED if required else {}
+    return _field(Key(Kind.TABLE, default=default, name=name, record=record))
 
 
 def sections(record: type[Record], *, name: str | None = None, limit: int = MAX_TABLES,

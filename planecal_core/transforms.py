@@ -107,3 +107,27 @@ def dh_transforms(d: ArrayLike, a: ArrayLike, alpha: ArrayLike, theta: ArrayLike
     T[..., 2, 3] = d
     T[..., 3, 3] = 1.0
     return T
+
+
+def transform_from_xyz_rpy(xyz: ArrayLike, rpy: ArrayLike) -> NDArray[np.float64]:
+    """Homogeneous transform of a translation and roll-pitch-yaw angles.
+
+    ``T = [Rz(rz) Ry(ry) Rx(rx), xyz; 0, 1]``: the robot's base frame in
+    the world (``[robot] base``, issue 10 contract 3).
+
+    Parameters
+    ----------
+    xyz : array-like, shape (3,)
+        m.
+    rpy : array-like, shape (3,)
+        (rx, ry, rz), rad.
+
+    Returns
+    -------
+    ndarray, shape (4, 4)
+    """
+    rx, ry, rz = np.asarray(rpy, dtype=float)
+    T = np.eye(4)
+    T[:3, :3] = rot_z(rz) @ rot_y(ry) @ rot_x(rx)
+    T[:3, 3] = xyz
+    return T

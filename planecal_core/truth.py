@@ -180,7 +180,7 @@ class CellTruth(Record):
         ndarray, shape (n,)
         """
         x, layout = self.parameters(profile)
-        model = SystemModel(profile.dh, profile.coupling, layout)
+        model = SystemModel(profile.dh, profile.coupling, layout, profile.base)
         actuators = actuators_from_counts(counts, profile.zero, profile.gain)
         d = model.distances(x, actuators, np.asarray(planes))
         if noise > 0:

@@ -195,7 +195,7 @@ def calibration_joints(profile: Profile, rng: np.random.Generator | None = None)
     settings = profile.sampling
     if settings.calibration_position_deg is not None:
         return np.radians(settings.calibration_position_deg)
-    poses = PoseGenerator(profile, rng or np.random.default_rng(0), 0.0)
+    poses = PoseGenerator(profile.in_robot_base(), rng or np.random.default_rng(0), 0.0)
     q = poses.view_pose(0, [np.zeros(6), np.array([0.8, 0.3, 0.3, 0.0, -0.8, 0.0])])
     if q is None:
         raise PlanningError(f"{profile.path or profile.name}: sampling.calibration_position_deg: missing, and no "
@@ -356,6 +356,8 @@ def plan_path(profile: Profile, position: RobotPosition, kind: PlanKind | str, c
     if kind not in KINDS:
         raise InputError(f"path kind: expected one of {', '.join(KINDS)}, got {kind!r}")
     kind = PlanKind(kind)
+    # Poses, inverse kinematics and the collision check work in the robot's own frame.
+    profile = profile.in_robot_base()
     reference = position.reference
     start = position.delta
     period = position.period

@@ -163,10 +163,10 @@ class SimCell:
     # --- laser -----------------------------------------------------------
 
     def beam(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """True beam origin and direction in the base frame, shapes (3,), (3,)."""
+        """True beam origin and direction in the world frame of the plates, shapes (3,), (3,)."""
         t = self.truth
         origins, directions = beams_from_joints(self.profile.dh, self.joints()[None, :], t.sensor_origin,
-                                                beam_from_phi(t.sensor_phi))
+                                                beam_from_phi(t.sensor_phi), self.profile.base)
         return origins[0], directions[0]
 
     def distance_mm(self) -> float | None:

@@ -268,7 +268,7 @@ class ValidateRequest:
 
 def _held_model(profile: Profile) -> SystemModel:
     """The profile's model with no joint offset free: the robot is the profile's."""
-    return SystemModel(profile.dh, profile.coupling, ParameterLayout((), len(profile.planes)))
+    return SystemModel(profile.dh, profile.coupling, ParameterLayout((), len(profile.planes)), profile.base)
 
 
 def _laser_residuals(model: SystemModel, x: NDArray[np.float64], actuators: NDArray[np.float64],
