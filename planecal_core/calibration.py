@@ -216,6 +216,14 @@ class CalibrationResult(Fit):
             f"zero_offsets_std_{unit.key}": [float(std[j]) if j + 1 in driven else None for j in range(6)],
         }
 
+    def _sensor_dict(self) -> dict[str, Any]:
+        """The calibrated sensor by its ``[sensor]`` keys: a laser's origin and phi, a probe's tip."""
+        values = self.parameters[self.layout.sensor]
+        out, start = {}, 0
+        for name, n in self.layout.kind.fields:
+            out[name], start = values[start : start + n].tolist(), start + n
+        return out
+
     def to_dict(self) -> dict[str, Any]:
         """The result as the JSON object of ``planecal calibrate --json``: plain values, None for every NaN or inf."""
         rms, mx = self.residual_stats()
@@ -248,10 +256,7 @@ class CalibrationResult(Fit):
             "joint_unit": self.joint_unit.key,
             **self._zero_dict(),
             "planes": planes,
-            "sensor": {
-                "origin": self.parameters[self.layout.origin].tolist(),
-                "phi": self.parameters[self.layout.phi].tolist(),
-            },
+            "sensor": self._sensor_dict(),
             "parameters": [
                 {
                     "name": p.name,
@@ -325,6 +330,8 @@ def within_range(samples: SampleSet, profile: Profile) -> tuple[SampleSet, tuple
     rows : tuple of int
         1-based data rows rejected.
     """
+    if not profile.measurement_kind.reads_distance:
+        return samples, ()  # a touch has no reading to be out of range
     lo, hi = profile.sensor_range
     outside = ~((samples.distances >= lo) & (samples.distances <= hi))
     if not outside.any():

@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .encoder import actuators_from_joints, joints_from_counts
 from .kinematics import flange2base_transforms, link_frames
+from .measurement import MeasurementKind
 from .sensor import beam_derivative_from_phi, beam_from_phi
 
 if TYPE_CHECKING:
@@ -48,6 +49,7 @@ class ParameterKind(Enum):
     JOINT_OFFSET = ("joint_offset", "mrad", 1e3)
     SENSOR_ORIGIN = ("sensor_origin", "mm", 1e3)
     SENSOR_ANGLE = ("sensor_angle", "mrad", 1e3)
+    PROBE_TIP = ("probe_tip", "mm", 1e3)
     PLANE = ("plane", "1/m", 1.0)
 
     def __init__(self, key: str, unit: str, display_scale: float) -> None:
@@ -95,10 +97,14 @@ class ParameterLayout:
     joints : tuple of int
         1-based joints whose offsets are identified.
     n_planes : int
+    kind : MeasurementKind
+        The sensor's: its parameters follow the joints' (a laser's origin and
+        angles, a probe's tip).
     """
 
     joints: tuple[int, ...]
     n_planes: int
+    kind: MeasurementKind = MeasurementKind.LASER
 
     @property
     def n_joints(self) -> int:
@@ -106,19 +112,26 @@ class ParameterLayout:
 
     @property
     def size(self) -> int:
-        return self.n_joints + 5 + 3 * self.n_planes
+        return self.n_joints + self.kind.n_sensor + 3 * self.n_planes
+
+    @property
+    def sensor(self) -> slice:
+        """The sensor's parameters (`MeasurementKind.fields`)."""
+        return slice(self.n_joints, self.n_joints + self.kind.n_sensor)
 
     @property
     def origin(self) -> slice:
+        """The beam origin, or the probe's tip: the sensor's first three parameters."""
         return slice(self.n_joints, self.n_joints + 3)
 
     @property
     def phi(self) -> slice:
-        return slice(self.n_joints + 3, self.n_joints + 5)
+        """The beam angles; empty for a probe."""
+        return slice(self.n_joints + 3, self.n_joints + self.kind.n_sensor)
 
     def plane(self, k: int) -> slice:
         """Slice of the 0-based plane `k`'s vector."""
-        start = self.n_joints + 5 + 3 * k
+        start = self.n_joints + self.kind.n_sensor + 3 * k
         return slice(start, start + 3)
 
     @cached_property
@@ -127,8 +140,7 @@ class ParameterLayout:
         blocks: list[tuple[ParameterKind, str, int | None, int | None]] = [
             (ParameterKind.JOINT_OFFSET, f"joint{j}", j, None) for j in self.joints
         ]
-        blocks += [(ParameterKind.SENSOR_ORIGIN, f"sensor.o_{axis}", None, None) for axis in "xyz"]
-        blocks += [(ParameterKind.SENSOR_ANGLE, f"sensor.phi_{axis}", None, None) for axis in "yz"]
+        blocks += _SENSOR_BLOCKS[self.kind]
         blocks += [(ParameterKind.PLANE, f"plane{k + 1}.n_{axis}", None, k)
                    for k in range(self.n_planes) for axis in "xyz"]
         return tuple(Parameter(i, name, kind, kind.unit, kind.display_scale, joint, plane)
@@ -155,7 +167,8 @@ class ParameterLayout:
         offsets : ndarray, shape (6,)
             Actuator angle offsets of all six joints, rad.
         origin : ndarray, shape (3,)
-        phi : ndarray, shape (2,)
+            The beam origin, or the probe's tip.
+        phi : ndarray, shape (2,), or (0,) for a probe
         n_tildes : ndarray, shape (n_planes, 3)
 
         Returns
@@ -178,7 +191,20 @@ class ParameterLayout:
 
     def n_tildes(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """Plane vectors, shape (n_planes, 3), of the parameter vector `x` (size,)."""
-        return x[self.n_joints + 5 :].reshape(self.n_planes, 3)
+        return x[self.n_joints + self.kind.n_sensor :].reshape(self.n_planes, 3)
+
+
+def _sensor_block(kind: ParameterKind, name: str) -> tuple[ParameterKind, str, int | None, int | None]:
+    return kind, name, None, None
+
+
+#: The sensor's parameter descriptors of each kind: (kind, name, joint, plane).
+_Block = tuple[ParameterKind, str, int | None, int | None]
+_SENSOR_BLOCKS: dict[MeasurementKind, list[_Block]] = {
+    MeasurementKind.LASER: [_sensor_block(ParameterKind.SENSOR_ORIGIN, f"sensor.o_{axis}") for axis in "xyz"]
+    + [_sensor_block(ParameterKind.SENSOR_ANGLE, f"sensor.phi_{axis}") for axis in "yz"],
+    MeasurementKind.PROBE: [_sensor_block(ParameterKind.PROBE_TIP, f"probe.tip_{axis}") for axis in "xyz"],
+}
 
 
 def actuators_from_counts(
@@ -378,16 +404,27 @@ class SystemModel:
         self.layout = layout
         self.base = base
 
+    @staticmethod
+    def of(dh: NDArray[np.float64], coupling: NDArray[np.float64], layout: ParameterLayout,
+           base: NDArray[np.float64] | None = None) -> SystemModel:
+        """The model of the layout's measurement kind (`MODELS`): a `SystemModel` for a laser, a `ProbeModel`."""
+        return MODELS[layout.kind](dh, coupling, layout, base)
+
     @classmethod
     def from_profile(cls, profile: Profile, joints: Sequence[int] | None = None) -> SystemModel:
-        """The model of a profile, identifying `joints` (1-based; default: the profile's)."""
-        layout = ParameterLayout(tuple(joints or profile.joints), len(profile.planes))
-        return cls(profile.dh, profile.coupling, layout, profile.base)
+        """The model of a profile and its sensor's kind, identifying `joints` (1-based; default: the profile's)."""
+        layout = ParameterLayout(tuple(joints or profile.joints), len(profile.planes), profile.measurement_kind)
+        return cls.of(profile.dh, profile.coupling, layout, profile.base)
 
     def initial_parameters(self, profile: Profile) -> NDArray[np.float64]:
         """Parameter vector of the profile's nominal values, shape (size,)."""
         n_tildes = np.array([p.n_tilde for p in profile.planes])
-        return self.layout.pack(np.zeros(6), profile.sensor_origin, profile.sensor_phi, n_tildes)
+        sensor = profile.sensor.vector
+        return self.layout.pack(np.zeros(6), sensor[:3], sensor[3:], n_tildes)
+
+    def reachable(self, predicted: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Where a prediction describes a measurement, shape (n,): a beam meeting its plate ahead of the sensor."""
+        return predicted > 0  # NaN compares False, without a warning
 
     def _geometry(self, x: NDArray[np.float64], actuators: NDArray[np.float64],
                   planes: NDArray[np.intp]) -> _Geometry:
@@ -498,3 +535,66 @@ class SystemModel:
             for k in range(lay.n_planes):
                 Jt[lay.plane(k)] = dd_dn if lay.n_planes == 1 else np.where(planes == k, dd_dn, 0.0)
         return Jt
+
+
+class ProbeModel(SystemModel):
+    """The model of a touch probe: the signed distance of its tip to the plate it touches.
+
+    A row says the tip ``t`` (flange frame) was on plate ``n~``: with the tip
+    in the world ``p = R t + o_flange`` and ``u = n~ / |n~|``, the model
+    predicts ``s = (1 - n~ . p) / |n~|`` (the distance of p from the plane
+    ``n~ . p = 1``, positive on the world origin's side), which the row
+    measures as 0. The parameter vector holds the tip in place of the laser's
+    origin and angles (`ParameterLayout`, `MeasurementKind.PROBE`).
+    """
+
+    def reachable(self, predicted: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Every finite prediction: a tip has a distance to any plane."""
+        return np.isfinite(predicted)
+
+    def _geometry(self, x: NDArray[np.float64], actuators: NDArray[np.float64],
+                  planes: NDArray[np.intp]) -> _Geometry:
+        """Frames, tips (as `origins`), the plates' unit normals (as `beams`) and the tips' distances."""
+        lay = self.layout
+        qs = (actuators + lay.offsets(x)) @ self.coupling.T
+        frames = link_frames(self.dh, qs, self.base)
+        R, position = frames[-1, :3], frames[-1, 3]
+        t = x[lay.origin]
+        tips = R[0] * t[0] + R[1] * t[1] + R[2] * t[2] + position
+        n_tildes = lay.n_tildes(x)[planes].T
+        inv_norm = 1.0 / np.sqrt(np.sum(n_tildes * n_tildes, axis=0))
+        distances = (1.0 - np.sum(n_tildes * tips, axis=0)) * inv_norm
+        return _Geometry(frames, tips, n_tildes * inv_norm, n_tildes, distances)
+
+    def _jacobian_rows(self, x: NDArray[np.float64], g: _Geometry, planes: NDArray[np.intp]) -> NDArray[np.float64]:
+        """`jacobian` of some samples from their geometry, transposed: shape (size, m).
+
+        With ``u`` the plate's unit normal and ``s`` the distance:
+
+        * ``ds/dq_i = -u . (w_i x (p - a_i)) = -(p - a_i) . (u x w_i)`` for
+          joint axis ``w_i`` through ``a_i``, and ``dq/d delta = C``;
+        * ``ds/dt = -R^T u``;
+        * ``ds/dn~ = -(p + s u) / |n~|`` for the row's own plate, 0 for the others.
+        """
+        lay = self.layout
+        m = len(planes)
+        u, tips, s = g.beams, g.origins, g.distances
+        Jt = np.empty((lay.size, m))
+        ux, uy, uz = u
+        wx, wy, wz = g.frames[:6, 2].transpose(1, 0, 2)
+        lx, ly, lz = (tips - g.frames[:6, 3]).transpose(1, 0, 2)
+        ds_dq = -(lx * (uy * wz - uz * wy) + ly * (uz * wx - ux * wz) + lz * (ux * wy - uy * wx))
+        joint_index = [j - 1 for j in lay.joints]
+        Jt[: lay.n_joints] = self.coupling[:, joint_index].T @ ds_dq
+        R = g.frames[-1, :3]
+        Jt[lay.origin] = -np.sum(R * u[None], axis=1)
+        inv_norm = np.sum(u * g.n_tildes, axis=0) / np.sum(g.n_tildes * g.n_tildes, axis=0)
+        ds_dn = -(tips + s * u) * inv_norm
+        for k in range(lay.n_planes):
+            Jt[lay.plane(k)] = ds_dn if lay.n_planes == 1 else np.where(planes == k, ds_dn, 0.0)
+        return Jt
+
+
+#: The model of each measurement kind: the one place that tells them apart.
+MODELS: dict[MeasurementKind, type[SystemModel]] = {MeasurementKind.LASER: SystemModel,
+                                                     MeasurementKind.PROBE: ProbeModel}

@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError
 from .files import atomic_write
+from .measurement import MeasurementKind
 from .plane import Plate
 from .schema import (
     DEGREES,
@@ -192,16 +193,28 @@ class EncoderSection(Record):
     coupling: NDArray[np.float64] = key(Kind.ARRAY, (6, 6), default=np.eye(6).tolist(), check=_invertible)
 
 
+def _sensor_kind(v: str) -> str | None:
+    keys = [kind.key for kind in MeasurementKind]
+    return None if v in keys else f"expected one of {', '.join(repr(k) for k in keys)}"
+
+
 @dataclass(frozen=True, kw_only=True)
 class SensorSection(Record):
     """``[sensor]``.
 
+    Which of `origin`, `phi` and `tip` a profile holds is its `kind`'s
+    (`MeasurementKind.fields`): a laser's origin and angles, a probe's tip.
+
     Attributes
     ----------
-    origin : ndarray, shape (3,)
+    kind : str or None
+        ``laser`` (None: left out) or ``probe`` (`measurement_kind`).
+    origin : ndarray, shape (3,) or None
         Beam origin, m, flange frame.
-    phi : ndarray, shape (2,)
+    phi : ndarray, shape (2,) or None
         Beam angles, rad.
+    tip : ndarray, shape (3,) or None
+        The probe's tip (the centre of its ball), m, flange frame.
     range : ndarray, shape (2,)
         Measuring range, m (``range_mm`` in the file).
     head_box, adapter_box : ndarray, shape (2, 3) or None
@@ -209,12 +222,42 @@ class SensorSection(Record):
         flange frame, m, for the collision check.
     """
 
-    origin: NDArray[np.float64] = key(Kind.ARRAY, (3,))
-    phi: NDArray[np.float64] = key(Kind.ARRAY, (2,))
+    # None (left out, and not written back) is a laser: the profiles before the key say nothing.
+    kind: str | None = key(Kind.STRING, default=None, check=_sensor_kind)
+    origin: NDArray[np.float64] = key(Kind.ARRAY, (3,), default=None)
+    phi: NDArray[np.float64] = key(Kind.ARRAY, (2,), default=None)
+    tip: NDArray[np.float64] | None = key(Kind.ARRAY, (3,), default=None)
     range: NDArray[np.float64] = key(Kind.ARRAY, (2,), default=[65.0, 95.0], check=_positive_range, name="range_mm",
                                      convert=MILLIMETRES)
     head_box: NDArray[np.float64] | None = key(Kind.ARRAY, (2, 3), default=None, check=_boxes)
     adapter_box: NDArray[np.float64] | None = key(Kind.ARRAY, (2, 3), default=None, check=_boxes)
+
+    @property
+    def measurement_kind(self) -> MeasurementKind:
+        return MeasurementKind.LASER if self.kind is None else MeasurementKind.of_key(self.kind)
+
+    @property
+    def vector(self) -> NDArray[np.float64]:
+        """The kind's sensor parameters, as the model's vector holds them, shape (kind.n_sensor,)."""
+        return np.concatenate([getattr(self, name) for name, _ in self.measurement_kind.fields])
+
+    def with_vector(self, vector: ArrayLike) -> SensorSection:
+        """The section with the kind's sensor parameters set from `vector` (shape (kind.n_sensor,))."""
+        vector = np.asarray(vector, dtype=float)
+        values: dict[str, Any] = {}
+        start = 0
+        for name, n in self.measurement_kind.fields:
+            values[name], start = vector[start : start + n], start + n
+        return replace(self, **values)
+
+    def problems(self) -> list[tuple[str, str]]:
+        """The kind's keys left out and other kinds' keys given, as (key, message) pairs."""
+        kind = self.measurement_kind
+        own = {name for name, _ in kind.fields}
+        others = {name for other in MeasurementKind for name, _ in other.fields} - own
+        return ([(name, f"missing (a {kind.key} sensor's)") for name in sorted(own) if getattr(self, name) is None]
+                + [(name, f"not a key of a {kind.key} sensor") for name in sorted(others)
+                   if getattr(self, name) is not None])
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -407,6 +450,11 @@ class Profile(Record):
     joints = _Forward[tuple[int, ...]]("calibration", "joints")
 
     @property
+    def measurement_kind(self) -> MeasurementKind:
+        """What the sensor measures (``[sensor] kind``)."""
+        return self.sensor.measurement_kind
+
+    @property
     def base(self) -> NDArray[np.float64]:
         """The robot's base frame in the world, shape (4, 4): identity unless ``[robot] base`` says otherwise."""
         return np.eye(4) if self.robot.base is None else self.robot.base.transform
@@ -432,9 +480,9 @@ class Profile(Record):
         zero : array-like, shape (6,)
             Zero-reference counts.
         sensor_origin : array-like, shape (3,)
-            m.
-        sensor_phi : array-like, shape (2,)
-            rad.
+            m: the beam origin, or a probe's tip.
+        sensor_phi : array-like, shape (2,) or (0,)
+            rad; empty for a probe.
         n_tildes : array-like, shape (n_planes, 3)
             1/m.
         joints : sequence of int, optional
@@ -449,8 +497,7 @@ class Profile(Record):
         return replace(
             self,
             encoder=replace(self.encoder, zero=np.asarray(zero, dtype=float)),
-            sensor=replace(self.sensor, origin=np.asarray(sensor_origin, dtype=float),
-                           phi=np.asarray(sensor_phi, dtype=float)),
+            sensor=self.sensor.with_vector(np.concatenate([np.ravel(sensor_origin), np.ravel(sensor_phi)])),
             planes=tuple(plate.on_plane(n) for plate, n in zip(self.planes, np.asarray(n_tildes), strict=True)),
             calibration=calibration,
             provenance=ProvenanceSection(),
@@ -475,6 +522,8 @@ def profile_from_dict(data: dict[str, Any], source: str = "<profile>") -> Profil
     problems = Problems(source)
     profile = parse_record(Profile, data, problems)
     problems.raise_if_any()
+    for name, message in profile.sensor.problems():
+        problems.add(f"sensor.{name}", message)
     for i, plate in enumerate(profile.planes):
         for name, message in plate.problems():
             problems.add(f"plane[{i}]" + (f".{name}" if name else ""), message)

@@ -13,6 +13,10 @@ encoder counts (the encoder model of the profile turns them into angles),
 controller reports them (the encoder model not applied). Column names are
 matched without regard to case; one header holds one kind of joint column.
 
+A probe's sample file (``[sensor] kind = "probe"``) has no ``Dm``: its header
+is ``q1 q2 q3 q4 q5 q6 plane`` (or the angle columns), each row a touch of that
+plate by the tip; its samples' distances are 0 (the tip on the plate).
+
 ``plane`` is a 1-based index into the profile's planes (default 1). Lines
 starting with ``#`` are comments. ``Dm = 0`` is a bad read (out of range).
 Distances are converted to metres, degrees to radians, on loading.
@@ -326,14 +330,18 @@ class _TableReader:
         Plane numbers above it are refused (None: `PLANE_MAX`).
     poses : bool
         Accept a pose file's header as well as a sample file's.
+    touches : bool
+        A probe's sample file: ``q1 .. q6 plane`` (counts or angles), each
+        row a touch of that plate, without a reading.
     """
 
-    def __init__(self, path: Path, what: str, n_planes: int | None, poses: bool) -> None:
+    def __init__(self, path: Path, what: str, n_planes: int | None, poses: bool, touches: bool = False) -> None:
         self.path = path
         self.what = what
         self.is_csv = path.suffix.lower() == ".csv"
         self.n_planes = n_planes
         self.accept_poses = poses
+        self.touches = touches
         #: The columns, once the header is read.
         self.fields: tuple[_Field, ...] | None = None
         self.joint_unit = JointUnit.COUNTS
@@ -354,7 +362,8 @@ class _TableReader:
             self._block(block, line)
             line += block.count(b"\n")
         if self.fields is None:
-            expected = "'q1 q2 q3 q4 q5 q6 plane'" if self.accept_poses else "'q1 q2 q3 q4 q5 q6 Dm [plane]'"
+            expected = ("'q1 q2 q3 q4 q5 q6 plane'" if self.accept_poses or self.touches
+                        else "'q1 q2 q3 q4 q5 q6 Dm [plane]'")
             raise InputError(f"{self.path}: no header line {expected} found")
         return _Rows.concatenate(self._parts, self.joint_unit)
 
@@ -425,6 +434,16 @@ class _TableReader:
         unit = self._joint_unit_of(fields, lowered, where)
         joint_columns = [unit.column(j) for j in range(1, 7)]
         joint_fields = (_Field.ANGLE if unit.is_angle else _Field.COUNT,) * 6
+        if self.touches:
+            if lowered != joint_columns + ["plane"]:
+                raise InputError(f"{where}: expected the header '{' '.join(joint_columns)} plane' of a probe's "
+                                 f"sample file (each row a touch of that plate; q1 .. encoder counts, q1_deg .. or "
+                                 f"q1_rad .. joint angles), got {_shown(' '.join(fields))}")
+            # Rows without a reading, read as a pose file's.
+            self.is_pose_file = self.has_plane = True
+            self.joint_unit = unit
+            self.fields = joint_fields + (_Field.PLANE,)
+            return
         if lowered[:7] == joint_columns + ["dm"] and (len(fields) == 7 or (len(fields) == 8 and lowered[7] == "plane")):
             self.has_plane = len(fields) == 8
             self.joint_unit = unit
@@ -724,8 +743,9 @@ def _digit_values(a: NDArray[np.uint8], starts: NDArray[np.intp], ends: NDArray[
 _POWERS_OF_TEN = 10 ** np.arange(17, dtype=np.int64)
 
 
-def _read_table(path: Path, what: str, n_planes: int | None, poses: bool) -> tuple[_TableReader, _Rows]:
-    reader = _TableReader(path, what, n_planes, poses)
+def _read_table(path: Path, what: str, n_planes: int | None, poses: bool,
+                touches: bool = False) -> tuple[_TableReader, _Rows]:
+    reader = _TableReader(path, what, n_planes, poses, touches)
     try:
         with open(path, "rb") as f:
             rows = reader.read(_line_blocks(f.read))
@@ -734,10 +754,17 @@ def _read_table(path: Path, what: str, n_planes: int | None, poses: bool) -> tup
     return reader, rows
 
 
+def _touches(profile: Profile | None) -> bool:
+    """Whether the profile's sample files are a probe's, rows of touches without a reading."""
+    return profile is not None and not profile.measurement_kind.reads_distance
+
+
 def _sample_set(reader: _TableReader, rows: _Rows, path: Path, profile: Profile | None) -> SampleSet:
     unit = reader.joint_unit
     joints = rows.joints if unit.to_si is None else np.asarray(rows.joints, dtype=float) * unit.to_si
-    samples = SampleSet(joints, rows.distances * 1e-3, rows.planes - 1, rows.rows, reader.bad_read_rows, [],
+    # A touch measures the tip's distance to its plate as 0.
+    distances = np.zeros(len(rows.rows)) if reader.touches else rows.distances * 1e-3
+    samples = SampleSet(joints, distances, rows.planes - 1, rows.rows, reader.bad_read_rows, [],
                         path, rows.lines, unit)
     if profile is not None and len(samples):
         samples = _exclude_beyond_limits(samples, profile)
@@ -765,14 +792,16 @@ def load_samples(path: str | Path, profile: Profile | None = None) -> SampleSet:
         Naming the file, line and column of the first malformed field.
     """
     path = Path(path)
-    reader, rows = _read_table(path, "sample file", len(profile.planes) if profile is not None else None, False)
+    reader, rows = _read_table(path, "sample file", len(profile.planes) if profile is not None else None, False,
+                               _touches(profile))
     return _sample_set(reader, rows, path, profile)
 
 
 def samples_from_text(text: str, path: str | Path, profile: Profile | None = None) -> SampleSet:
     """Parse the text of a sample file; see `load_samples`."""
     path = Path(path)
-    reader = _TableReader(path, "sample file", len(profile.planes) if profile is not None else None, False)
+    reader = _TableReader(path, "sample file", len(profile.planes) if profile is not None else None, False,
+                          _touches(profile))
     rows = reader.read(_line_blocks(io.BytesIO(text.encode("utf-8", "surrogatepass")).read))
     return _sample_set(reader, rows, path, profile)
 
@@ -946,6 +975,17 @@ def format_row(counts: Iterable[SupportsInt], distance_mm: float | None, plane: 
 
 def header_line(is_csv: bool = False) -> str:
     return ("," if is_csv else "\t").join(COLUMNS + ("plane",)) + "\n"
+
+
+def touch_header_line(unit: JointUnit = JointUnit.DEGREES, is_csv: bool = False) -> str:
+    """The header of a probe's sample file: ``q1_deg .. q6_deg plane`` (or the unit's columns)."""
+    return ("," if is_csv else "\t").join([unit.column(j) for j in range(1, 7)] + ["plane"]) + "\n"
+
+
+def format_touch_row(joints: Iterable[float], plane: int, decimals: int, is_csv: bool = False) -> str:
+    """One data line of a probe's sample file: joint angles in the header's unit and the 1-based plate."""
+    fields = [f"{float(q):.{decimals}f}" for q in joints] + [str(int(plane))]
+    return ("," if is_csv else "\t").join(fields) + "\n"
 
 
 class SampleWriter:

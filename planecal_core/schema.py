@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import reprlib
 from collections.abc import Callable, Mapping
-from dataclasses import Field, dataclass, field, fields
+from dataclasses import MISSING, Field, dataclass, field, fields
 from enum import Enum
 from typing import Any, ClassVar, TypeVar
 
@@ -223,7 +223,8 @@ class Key:
 
 
 def key(kind: Kind, shape: tuple[int | None, ...] = (), *, default: Any = REQUIRED, check: Check | None = None,
-        name: str | None = None, convert: Convert | None = None, aliases: tuple[str, ...] = ()) -> Any:
+        name: str | None = None, convert: Convert | None = None, aliases: tuple[str, ...] = (),
+        positional: bool = False) -> Any:
     """A record field holding one value.
 
     Parameters
@@ -234,12 +235,17 @@ def key(kind: Kind, shape: tuple[int | None, ...] = (), *, default: Any = REQUIR
         In the document's units; leave out for a required key.
     check, name, convert, aliases
         See `Key`.
+    positional : bool
+        An optional key whose field has no default all the same, so that it
+        stays before required fields (code passes it by position); a document
+        that leaves it out still gets `default`.
 
     Returns
     -------
     dataclasses.Field
     """
-    return _field(Key(kind, shape, default, check, name, convert, aliases=aliases))
+    spec = Key(kind, shape, default, check, name, convert, aliases=aliases)
+    return field(metadata={SCHEMA: spec}) if positional else _field(spec)
 
 
 def section(record: type[Record], *, name: str | None = None, required: bool = True, absent_none: bool = False) -> Any:
@@ -555,6 +561,8 @@ def parse_record(cls: type[R], table: Mapping[str, Any], problems: Problems, pre
                 values[f.name] = value
         elif spec.required:
             problems.add(_join(prefix, name), "missing" if noun == "key" else "missing section")
+        elif f.default is MISSING and f.default_factory is MISSING:
+            values[f.name] = spec.default_value()
     return INVALID if len(problems) > before else cls(**values)
 
 

@@ -605,10 +605,10 @@ class _Problem:
         return lin
 
     def valid(self, state: BeamState | None = None, r: NDArray[np.float64] | None = None) -> NDArray[np.bool_]:
-        """Samples whose beam meets its plane in front of the sensor, shape (n_samples,)."""
+        """Samples the model predicts (a beam meeting its plane in front of the sensor), shape (n_samples,)."""
         state = self.state if state is None else state
         r = self.r if r is None else r
-        return np.isfinite(r) & (state.distances > 0)
+        return np.isfinite(r) & self.model.reachable(state.distances)
 
     @property
     def n_free(self) -> int:
@@ -721,7 +721,7 @@ class _Problem:
         damping = 0.0
 
         def objective(state: BeamState, r: NDArray[np.float64]) -> float:
-            if not np.all(_take(state.distances, used) > 0):
+            if not np.all(self.model.reachable(_take(state.distances, used))):
                 return float("inf")
             r = _take(r, used)
             return float(r @ r)

@@ -37,6 +37,7 @@ from .encoder import joints_from_counts
 from .errors import InputError
 from .files import atomic_write, dumps_json
 from .kinematics import flange2base_transforms
+from .measurement import MeasurementKind
 from .model import ParameterLayout, SystemModel, actuators_from_counts, beams_from_joints
 from .plane import Plate, point_normal_from_n_tilde
 from .profile import PlateTable
@@ -82,10 +83,12 @@ class CellTruth(Record):
     ----------
     encoder_zero : ndarray, shape (6,)
         True zero-reference counts.
-    sensor_origin : ndarray, shape (3,)
-        True beam origin, flange frame, m.
-    sensor_phi : ndarray, shape (2,)
-        True beam angles, rad.
+    sensor_origin : ndarray, shape (3,) or None
+        True beam origin, flange frame, m (a laser's).
+    sensor_phi : ndarray, shape (2,) or None
+        True beam angles, rad (a laser's).
+    sensor_tip : ndarray, shape (3,) or None
+        True probe tip, flange frame, m (a probe's).
     plates : tuple of Plate
         True plates, base frame, in the profile's order.
     seed : int or None
@@ -93,10 +96,25 @@ class CellTruth(Record):
     """
 
     encoder_zero: NDArray[np.float64] = key(Kind.ARRAY, (6,), aliases=("encoder_zero_counts",))
-    sensor_origin: NDArray[np.float64] = key(Kind.ARRAY, (3,))
-    sensor_phi: NDArray[np.float64] = key(Kind.ARRAY, (2,))
+    # Positional (code builds a laser's truth by position), but a probe's truth has neither.
+    sensor_origin: NDArray[np.float64] = key(Kind.ARRAY, (3,), default=None, positional=True)
+    sensor_phi: NDArray[np.float64] = key(Kind.ARRAY, (2,), default=None, positional=True)
     plates: tuple[Plate, ...] = sections(PlateTable, name="planes", model=Plate)
     seed: int | None = key(Kind.INTEGER, default=None, check=nonnegative)
+    sensor_tip: NDArray[np.float64] | None = key(Kind.ARRAY, (3,), default=None)
+
+    def sensor_vector(self, kind: MeasurementKind) -> NDArray[np.float64]:
+        """The true sensor parameters of a kind (`MeasurementKind.fields`), shape (kind.n_sensor,).
+
+        Raises
+        ------
+        InputError
+            The truth does not hold them (a laser's truth for a probe's profile).
+        """
+        missing = [f"sensor_{name}" for name, _ in kind.fields if getattr(self, f"sensor_{name}") is None]
+        if missing:
+            raise InputError(f"truth: {', '.join(missing)}: missing (the {kind.key} sensor's)")
+        return np.concatenate([getattr(self, f"sensor_{name}") for name, _ in kind.fields])
 
     @property
     def n_tildes(self) -> NDArray[np.float64]:
@@ -118,8 +136,9 @@ class CellTruth(Record):
         x : ndarray, shape (6 + 5 + 3 * n_planes,)
         layout : ParameterLayout
         """
-        layout = ParameterLayout((1, 2, 3, 4, 5, 6), len(self.plates))
-        return layout.pack(self.offsets(profile), self.sensor_origin, self.sensor_phi, self.n_tildes), layout
+        layout = ParameterLayout((1, 2, 3, 4, 5, 6), len(self.plates), profile.measurement_kind)
+        sensor = self.sensor_vector(layout.kind)
+        return layout.pack(self.offsets(profile), sensor[:3], sensor[3:], self.n_tildes), layout
 
     def joints(self, profile: Profile, counts: ArrayLike) -> NDArray[np.float64]:
         """True joint angles of encoder readings.
@@ -180,7 +199,7 @@ class CellTruth(Record):
         ndarray, shape (n,)
         """
         x, layout = self.parameters(profile)
-        model = SystemModel(profile.dh, profile.coupling, layout, profile.base)
+        model = SystemModel.of(profile.dh, profile.coupling, layout, profile.base)
         actuators = actuators_from_counts(counts, profile.zero, profile.gain)
         d = model.distances(x, actuators, np.asarray(planes))
         if noise > 0:
@@ -247,6 +266,12 @@ def truth_from_dict(data: object, source: str = "<truth>") -> CellTruth:
         data["planes"] = [dict(t) if isinstance(t, dict) else t for t in data["planes"]]
         given = [t.pop("n_tilde", None) if isinstance(t, dict) else None for t in data["planes"]]
     truth = parse_record(CellTruth, data, problems)
+    whole = [all(data.get(f"sensor_{name}") is not None for name, _ in kind.fields) for kind in MeasurementKind]
+    if not any(whole):
+        # A laser's (or else a probe's) sensor, whole: say what a laser's lacks.
+        for name, _ in MeasurementKind.LASER.fields:
+            if data.get(f"sensor_{name}") is None:
+                problems.add(f"sensor_{name}", "missing")
     problems.raise_if_any()
     for i, (plate, n_tilde) in enumerate(zip(truth.plates, given)):
         unusable = plate.problems()

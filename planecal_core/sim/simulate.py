@@ -21,11 +21,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..files import atomic_write
-from ..samples import format_row, header_line
+from ..samples import JointUnit, format_row, format_touch_row, header_line, touch_header_line
 from ..sampling.laser_read import stable_read
-from ..sampling.planner import Plan, RobotPosition, calibration_counts, distance_bias_mm, plan_path
+from ..sampling.planner import Plan, PlanKind, RobotPosition, calibration_counts, distance_bias_mm, plan_path
 from ..truth import CellTruth, save_truth
 from .cell import SimCell
+from .touch import REPORTED_DECIMALS, touch_joints
 from .truth import make_truth
 
 if TYPE_CHECKING:
@@ -91,6 +92,8 @@ def simulate_samples(profile: Profile, count: int, out: str | Path, truth_path: 
         A file that exists (without `overwrite`) or cannot be written.
     """
     truth = make_truth(profile, seed)
+    if not profile.measurement_kind.reads_distance:
+        return _simulate_touches(profile, truth, count, out, truth_path, seed, planes, overwrite)
     start = calibration_counts(profile)
     cell = SimCell(profile, truth=truth, seed=seed, start_counts=start)
     s = profile.sampling
@@ -113,3 +116,23 @@ def simulate_samples(profile: Profile, count: int, out: str | Path, truth_path: 
         save_truth(truth, truth_path, overwrite=overwrite)
     atomic_write(out, "".join(lines), what="sample file", overwrite=overwrite)
     return SimulationResult(good, bad, plan.rejected, plan.unreachable, truth, plan)
+
+
+def _simulate_touches(profile: Profile, truth: CellTruth, count: int, out: str | Path, truth_path: str | Path | None,
+                      seed: int, planes: list[int] | None, overwrite: bool) -> SimulationResult:
+    """A probe's samples: `count` touches of each plate (`touch.touch_joints`), joint angles in degrees.
+
+    A probe has no reading to wait for and no laser path to plan: the run is
+    a list of touches, written as a probe's sample file.
+    """
+    planes = list(range(len(profile.planes))) if planes is None else planes
+    joints_deg, touched, unreachable = touch_joints(profile, truth, count, planes, np.random.default_rng([seed, 3]))
+    is_csv = Path(out).suffix.lower() == ".csv"
+    lines = [touch_header_line(JointUnit.DEGREES, is_csv), f"# simulated probe cell, seed {seed}\n"]
+    lines += [format_touch_row(q, k + 1, REPORTED_DECIMALS, is_csv) for q, k in zip(joints_deg, touched)]
+    if truth_path is not None:
+        save_truth(truth, truth_path, overwrite=overwrite)
+    atomic_write(out, "".join(lines), what="sample file", overwrite=overwrite)
+    zeros = np.zeros(6, dtype=np.int64)
+    plan = Plan(PlanKind.SAMPLES, zeros, zeros, [], [], unreachable=unreachable)
+    return SimulationResult(len(touched), 0, 0, unreachable, truth, plan)

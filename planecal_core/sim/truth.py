@@ -8,7 +8,7 @@ a calibration against (`planecal_core.truth.save_truth` writes it).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,7 +43,7 @@ def make_truth(profile: Profile, seed: int | None = None, joint_error: float = 3
     plate_tilt : float
         Each plate turns about its in-plane axes by up to this much, rad.
     sensor_shift : float
-        The beam origin moves by up to this distance, m.
+        The beam origin (or a probe's tip) moves by up to this distance, m.
     sensor_tilt : float
         Each beam angle changes by up to this much, rad.
 
@@ -60,10 +60,12 @@ def make_truth(profile: Profile, seed: int | None = None, joint_error: float = 3
         R = Rotation.from_rotvec(tilt[0] * x_axis + tilt[1] * y_axis + tilt[2] * plate.normal).as_matrix()
         plates.append(Plate(R @ plate.normal, plate.point + rng.uniform(-plate_shift, plate_shift, 3), plate.name,
                             R @ x_axis, plate.size))
-    return CellTruth(
-        encoder_zero=profile.zero - profile.gain * offsets,
-        sensor_origin=profile.sensor_origin + _random_ball(rng, sensor_shift),
-        sensor_phi=profile.sensor_phi + rng.uniform(-sensor_tilt, sensor_tilt, 2),
-        plates=tuple(plates),
-        seed=seed,
-    )
+    # The kind's sensor parameters (a laser's origin and angles, a probe's tip), drawn in their order.
+    def shifted(v: NDArray[np.float64]) -> NDArray[np.float64]:
+        return v + _random_ball(rng, sensor_shift)
+
+    draw = {"origin": shifted, "tip": shifted, "phi": lambda v: v + rng.uniform(-sensor_tilt, sensor_tilt, len(v))}
+    sensor: dict[str, Any] = {"sensor_origin": None, "sensor_phi": None}
+    sensor.update({f"sensor_{name}": draw[name](getattr(profile.sensor, name))
+                   for name, _ in profile.measurement_kind.fields})
+    return CellTruth(encoder_zero=profile.zero - profile.gain * offsets, plates=tuple(plates), seed=seed, **sensor)

@@ -10,9 +10,10 @@ parameters that are not the robot's. ``refit`` first fits only those
 nuisance parameters to the new samples, with the robot held, and then
 predicts: a calibration that is right leaves errors at the noise level.
 
-What a measurement is depends on the sensor's kind (`MeasurementKind`);
-today the only kind is the laser, whose error is the distance along the
-beam, measured minus predicted.
+What a measurement is depends on the sensor's kind
+(`planecal_core.measurement.MeasurementKind`) and its model: a laser's error
+is the distance along the beam, measured minus predicted; a probe's the
+signed distance of its tip to the plate it touched.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from scipy.optimize import least_squares
 
 from ..analysis.validation import ErrorStats
 from ..errors import FitError, InputError, ModelError
+from ..measurement import MeasurementKind
 from ..model import ParameterKind, ParameterLayout, SystemModel, actuators_from_samples
 from ..samples import load_samples
 from ..solver import Linearization, Unidentifiable, find_unidentifiable
@@ -44,21 +46,6 @@ REFIT_MAX_EVALUATIONS = 200
 REFIT_TOLERANCE = 1e-12
 
 
-class MeasurementKind(Enum):
-    """What a sample measures, and what its error is.
-
-    Each member carries its `key` (the profile's ``[sensor] kind``, for
-    JSON) and a description of its `residual`. A new kind is a member here
-    and its `_Predictor` in `_PREDICTORS`.
-    """
-
-    LASER = ("laser", "distance along the beam, measured minus predicted")
-
-    def __init__(self, key: str, residual: str) -> None:
-        self.key = key
-        self.residual = residual
-
-
 class Nuisance(Enum):
     """A group of parameters that is the set-up's, not the robot's, which ``--refit`` may fit.
 
@@ -67,7 +54,7 @@ class Nuisance(Enum):
     """
 
     PLANES = ("planes", (ParameterKind.PLANE,))
-    SENSOR = ("sensor", (ParameterKind.SENSOR_ORIGIN, ParameterKind.SENSOR_ANGLE))
+    SENSOR = ("sensor", (ParameterKind.SENSOR_ORIGIN, ParameterKind.SENSOR_ANGLE, ParameterKind.PROBE_TIP))
 
     def __init__(self, key: str, kinds: tuple[ParameterKind, ...]) -> None:
         self.key = key
@@ -79,9 +66,8 @@ NOT_YET = {"base": "the base frame is not in the model yet"}
 
 
 def measurement_kind(profile: Profile) -> MeasurementKind:
-    """The kind of the profile's sensor (every profile has a laser today)."""
-    del profile  # the [sensor] kind key comes with the other kinds (issue 10)
-    return MeasurementKind.LASER
+    """The kind of the profile's sensor (``[sensor] kind``)."""
+    return profile.measurement_kind
 
 
 def refit_groups(text: str) -> frozenset[Nuisance]:
@@ -268,20 +254,21 @@ class ValidateRequest:
 
 def _held_model(profile: Profile) -> SystemModel:
     """The profile's model with no joint offset free: the robot is the profile's."""
-    return SystemModel(profile.dh, profile.coupling, ParameterLayout((), len(profile.planes)), profile.base)
+    layout = ParameterLayout((), len(profile.planes), profile.measurement_kind)
+    return SystemModel.of(profile.dh, profile.coupling, layout, profile.base)
 
 
-def _laser_residuals(model: SystemModel, x: NDArray[np.float64], actuators: NDArray[np.float64],
-                     samples: SampleSet) -> NDArray[np.float64]:
-    """Measured minus predicted distances, m, shape (n_samples,); NaN where the beam does not meet its plate."""
+def _residuals(model: SystemModel, x: NDArray[np.float64], actuators: NDArray[np.float64],
+               samples: SampleSet) -> NDArray[np.float64]:
+    """Measured minus predicted, m, shape (n_samples,): a laser's distance error, or minus a probe tip's
+    distance to its plate (measured 0); NaN where the model cannot predict (a beam that misses its plate)."""
     predicted = model.distances(x, actuators, samples.planes)
-    with np.errstate(invalid="ignore"):
-        return np.where(predicted > 0, samples.distances - predicted, np.nan)
+    return np.where(model.reachable(predicted), samples.distances - predicted, np.nan)
 
 
-def _laser_jacobian(model: SystemModel, x: NDArray[np.float64], actuators: NDArray[np.float64],
-                    samples: SampleSet) -> NDArray[np.float64]:
-    """Jacobian of `_laser_residuals` in every parameter, shape (n_samples, layout.size)."""
+def _jacobian(model: SystemModel, x: NDArray[np.float64], actuators: NDArray[np.float64],
+              samples: SampleSet) -> NDArray[np.float64]:
+    """Jacobian of `_residuals` in every parameter, shape (n_samples, layout.size)."""
     # Residuals are measured minus predicted: their Jacobian is minus the model's.
     return -model.jacobian(x, model.state(x, actuators, samples.planes), samples.planes)
 
@@ -395,7 +382,8 @@ def validate_file(request: ValidateRequest) -> Validation:
     return validate_samples(request, load_samples(request.samples, request.profile))
 
 
-_PREDICTORS = {MeasurementKind.LASER: _Predictor(_laser_residuals, _laser_jacobian)}
+#: Every kind's errors come from its model (`planecal_core.model.MODELS`).
+_PREDICTORS = {kind: _Predictor(_residuals, _jacobian) for kind in MeasurementKind}
 
 __all__ = ["NOT_YET", "ErrorSummary", "MeasurementKind", "Nuisance", "Refit", "ValidateRequest", "Validation",
            "measurement_kind", "refit_groups", "validate_file", "validate_samples"]
