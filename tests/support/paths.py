@@ -15,3 +15,7 @@ UR5 = PROFILES / "ur5.toml"
 EXAMPLES = ROOT / "examples"
 EXAMPLE_SAMPLES = EXAMPLES / "mc70_samples.txt"
 EXAMPLE_TRUTH = EXAMPLES / "mc70_truth.json"
+#: The touch-probe cell and its example touches with their hidden truth.
+MC70_PROBE = PROFILES / "nachi_mc70_probe.toml"
+EXAMPLE_PROBE_SAMPLES = EXAMPLES / "mc70_probe_samples.txt"
+EXAMPLE_PROBE_TRUTH = EXAMPLES / "mc70_probe_truth.json"
