@@ -253,3 +253,11 @@ def test_make_truth_of_a_probe_draws_a_tip(probe):
     truth = make_truth(probe, seed=3)
     assert truth.sensor_origin is None and truth.sensor_phi is None
     assert 0 < np.linalg.norm(truth.sensor_tip - probe.sensor.tip) <= 0.01
+
+
+def test_a_sampling_run_refuses_a_probe_before_anything_moves(tmp_path, capsys):
+    code = main(["sample", "--sim", "--profile", str(MC70_PROBE), "--count", "3", "--out", str(tmp_path / "s.txt")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "sensor.kind: a sampling run reads a laser, the profile's sensor is a probe" in err
+    assert not (tmp_path / "s.txt").exists()

@@ -334,12 +334,17 @@ def check_sampling(request: SamplingRequest) -> SamplingCheck:
     Raises
     ------
     InputError
-        Bad poses (`check_poses`), a negative seed, a cycle or reply timeout
+        A sensor that is not a laser, bad poses (`check_poses`), a negative seed, a cycle or reply timeout
         that is not a positive time, a missing folder, a file that cannot be
         written, an existing file without `resume`, a resumed file that is not
         a sample file or has planes the profile lacks, or a file another run
         is writing.
     """
+    kind = request.profile.measurement_kind
+    if not kind.reads_distance:
+        raise InputError(f"{request.profile.path or request.profile.name}: sensor.kind: a sampling run reads a laser, "
+                         f"the profile's sensor is a {kind.key}; record its touches as a probe's sample file "
+                         "(q1_deg .. q6_deg plane), or simulate them with planecal simulate")
     _check_seed(request.poses.seed)
     _check_timing(request)
     poses = check_poses(request.profile, request.poses)
