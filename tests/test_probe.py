@@ -261,3 +261,19 @@ def test_a_sampling_run_refuses_a_probe_before_anything_moves(tmp_path, capsys):
     assert code == 2
     assert "sensor.kind: a sampling run reads a laser, the profile's sensor is a probe" in err
     assert not (tmp_path / "s.txt").exists()
+
+
+def test_simulate_refuses_a_lasers_options_for_a_probe(tmp_path, capsys):
+    code = main(["simulate", "--profile", str(MC70_PROBE), "--count", "3", "--fixed-distance", "80", "--out",
+                 str(tmp_path / "s.txt"), "--truth", str(tmp_path / "t.json")])
+    assert code == 2
+    assert "given poses and a fixed distance are a laser's" in capsys.readouterr().err
+    assert not (tmp_path / "s.txt").exists()
+
+
+def test_simulated_touches_square_to_the_plates_without_random_orientation(probe, tmp_path):
+    simulate_samples(probe, 5, tmp_path / "s.txt", None, seed=2, random_orientation=False)
+    samples = load_samples(tmp_path / "s.txt", probe)
+    T = flange2base_transforms(probe.dh, samples.joints)  # angles, in rad once loaded
+    for axis, k in zip(T[:, :3, 2], samples.planes):
+        assert np.dot(axis, -probe.planes[k].normal) > np.cos(np.radians(3.0))  # the true plates tilt 1 degree

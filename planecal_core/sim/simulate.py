@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import InputError
 from ..files import atomic_write
 from ..samples import JointUnit, format_row, format_touch_row, header_line, touch_header_line
 from ..sampling.laser_read import stable_read
@@ -89,11 +90,15 @@ def simulate_samples(profile: Profile, count: int, out: str | Path, truth_path: 
     Raises
     ------
     InputError
-        A file that exists (without `overwrite`) or cannot be written.
+        A file that exists (without `overwrite`) or cannot be written; for a
+        probe's profile, given poses or a fixed distance.
     """
     truth = make_truth(profile, seed)
     if not profile.measurement_kind.reads_distance:
-        return _simulate_touches(profile, truth, count, out, truth_path, seed, planes, overwrite)
+        if poses is not None or fixed_distance_mm:
+            raise InputError(f"{profile.path or profile.name}: a probe's simulated touches are drawn on the plates: "
+                             "given poses and a fixed distance are a laser's")
+        return _simulate_touches(profile, truth, count, out, truth_path, seed, planes, random_orientation, overwrite)
     start = calibration_counts(profile)
     cell = SimCell(profile, truth=truth, seed=seed, start_counts=start)
     s = profile.sampling
@@ -119,14 +124,18 @@ def simulate_samples(profile: Profile, count: int, out: str | Path, truth_path: 
 
 
 def _simulate_touches(profile: Profile, truth: CellTruth, count: int, out: str | Path, truth_path: str | Path | None,
-                      seed: int, planes: list[int] | None, overwrite: bool) -> SimulationResult:
+                      seed: int, planes: list[int] | None, random_orientation: bool,
+                      overwrite: bool) -> SimulationResult:
     """A probe's samples: `count` touches of each plate (`touch.touch_joints`), joint angles in degrees.
 
     A probe has no reading to wait for and no laser path to plan: the run is
-    a list of touches, written as a probe's sample file.
+    a list of touches, written as a probe's sample file. Without
+    `random_orientation` the probe stays square to each plate.
     """
     planes = list(range(len(profile.planes))) if planes is None else planes
-    joints_deg, touched, unreachable = touch_joints(profile, truth, count, planes, np.random.default_rng([seed, 3]))
+    cone = profile.sampling.cone_deg if random_orientation else 0.0
+    joints_deg, touched, unreachable = touch_joints(profile, truth, count, planes, np.random.default_rng([seed, 3]),
+                                                    cone)
     is_csv = Path(out).suffix.lower() == ".csv"
     lines = [touch_header_line(JointUnit.DEGREES, is_csv), f"# simulated probe cell, seed {seed}\n"]
     lines += [format_touch_row(q, k + 1, REPORTED_DECIMALS, is_csv) for q, k in zip(joints_deg, touched)]
