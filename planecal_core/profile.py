@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError
 from .files import atomic_write
+from .measurement import MeasurementKind
 from .plane import Plate
 from .schema import (
     DEGREES,
@@ -52,6 +53,7 @@ from .schema import (
     section,
     sections,
 )
+from .transforms import transform_from_xyz_rpy
 
 T = TypeVar("T")
 
@@ -127,6 +129,30 @@ class PlateTable(Record):
 
 
 @dataclass(frozen=True, kw_only=True)
+class BaseTable(Record):
+    """``[robot] base = { xyz = [x, y, z], rpy = [rx, ry, rz] }``: the robot's base frame in the world.
+
+    The world is the frame the plates (and measured points) are given in.
+    Fixed, not identified.
+
+    Attributes
+    ----------
+    xyz : ndarray, shape (3,)
+        The base origin in the world, m.
+    rpy : ndarray, shape (3,)
+        (rx, ry, rz), rad: the base's rotation is ``Rz(rz) Ry(ry) Rx(rx)``.
+    """
+
+    xyz: NDArray[np.float64] = key(Kind.ARRAY, (3,), default=[0.0, 0.0, 0.0])
+    rpy: NDArray[np.float64] = key(Kind.ARRAY, (3,), default=[0.0, 0.0, 0.0])
+
+    @property
+    def transform(self) -> NDArray[np.float64]:
+        """The base frame in the world, shape (4, 4) (`transforms.transform_from_xyz_rpy`)."""
+        return transform_from_xyz_rpy(self.xyz, self.rpy)
+
+
+@dataclass(frozen=True, kw_only=True)
 class RobotSection(Record):
     """``[robot]``.
 
@@ -137,12 +163,15 @@ class RobotSection(Record):
         Rows (d, a, alpha, theta), m and rad.
     joint_limits : ndarray, shape (6, 2)
         rad (``joint_limits_deg`` in the file).
+    base : BaseTable or None
+        The base frame in the world; None (left out): identity.
     """
 
     name: str = key(Kind.STRING)
     dh: NDArray[np.float64] = key(Kind.DH)
     joint_limits: NDArray[np.float64] = key(Kind.ARRAY, (6, 2), check=_ordered_pairs, name="joint_limits_deg",
                                             convert=DEGREES)
+    base: BaseTable | None = section(BaseTable, absent_none=True)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -164,16 +193,28 @@ class EncoderSection(Record):
     coupling: NDArray[np.float64] = key(Kind.ARRAY, (6, 6), default=np.eye(6).tolist(), check=_invertible)
 
 
+def _sensor_kind(v: str) -> str | None:
+    keys = [kind.key for kind in MeasurementKind]
+    return None if v in keys else f"expected one of {', '.join(repr(k) for k in keys)}"
+
+
 @dataclass(frozen=True, kw_only=True)
 class SensorSection(Record):
     """``[sensor]``.
 
+    Which of `origin`, `phi` and `tip` a profile holds is its `kind`'s
+    (`MeasurementKind.fields`): a laser's origin and angles, a probe's tip.
+
     Attributes
     ----------
-    origin : ndarray, shape (3,)
+    kind : str or None
+        ``laser`` (None: left out) or ``probe`` (`measurement_kind`).
+    origin : ndarray, shape (3,) or None
         Beam origin, m, flange frame.
-    phi : ndarray, shape (2,)
+    phi : ndarray, shape (2,) or None
         Beam angles, rad.
+    tip : ndarray, shape (3,) or None
+        The probe's tip (the centre of its ball), m, flange frame.
     range : ndarray, shape (2,)
         Measuring range, m (``range_mm`` in the file).
     head_box, adapter_box : ndarray, shape (2, 3) or None
@@ -181,12 +222,42 @@ class SensorSection(Record):
         flange frame, m, for the collision check.
     """
 
-    origin: NDArray[np.float64] = key(Kind.ARRAY, (3,))
-    phi: NDArray[np.float64] = key(Kind.ARRAY, (2,))
+    # None (left out, and not written back) is a laser: the profiles before the key say nothing.
+    kind: str | None = key(Kind.STRING, default=None, check=_sensor_kind)
+    origin: NDArray[np.float64] = key(Kind.ARRAY, (3,), default=None)
+    phi: NDArray[np.float64] = key(Kind.ARRAY, (2,), default=None)
+    tip: NDArray[np.float64] | None = key(Kind.ARRAY, (3,), default=None)
     range: NDArray[np.float64] = key(Kind.ARRAY, (2,), default=[65.0, 95.0], check=_positive_range, name="range_mm",
                                      convert=MILLIMETRES)
     head_box: NDArray[np.float64] | None = key(Kind.ARRAY, (2, 3), default=None, check=_boxes)
     adapter_box: NDArray[np.float64] | None = key(Kind.ARRAY, (2, 3), default=None, check=_boxes)
+
+    @property
+    def measurement_kind(self) -> MeasurementKind:
+        return MeasurementKind.LASER if self.kind is None else MeasurementKind.of_key(self.kind)
+
+    @property
+    def vector(self) -> NDArray[np.float64]:
+        """The kind's sensor parameters, as the model's vector holds them, shape (kind.n_sensor,)."""
+        return np.concatenate([getattr(self, name) for name, _ in self.measurement_kind.fields])
+
+    def with_vector(self, vector: ArrayLike) -> SensorSection:
+        """The section with the kind's sensor parameters set from `vector` (shape (kind.n_sensor,))."""
+        vector = np.asarray(vector, dtype=float)
+        values: dict[str, Any] = {}
+        start = 0
+        for name, n in self.measurement_kind.fields:
+            values[name], start = vector[start : start + n], start + n
+        return replace(self, **values)
+
+    def problems(self) -> list[tuple[str, str]]:
+        """The kind's keys left out and other kinds' keys given, as (key, message) pairs."""
+        kind = self.measurement_kind
+        own = {name for name, _ in kind.fields}
+        others = {name for other in MeasurementKind for name, _ in other.fields} - own
+        return ([(name, f"missing (a {kind.key} sensor's)") for name in sorted(own) if getattr(self, name) is None]
+                + [(name, f"not a key of a {kind.key} sensor") for name in sorted(others)
+                   if getattr(self, name) is not None])
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -335,7 +406,8 @@ class Profile(Record):
     tables). The model's values are also read-only attributes of the
     profile itself: `name`, `dh` (6, 4), `joint_limits` (6, 2) rad, `gain`,
     `zero` (6,), `coupling` (6, 6), `sensor_origin` (3,) m, `sensor_phi`
-    (2,) rad, `sensor_range` (2,) m and `joints` (the calibration's).
+    (2,) rad, `sensor_range` (2,) m, `joints` (the calibration's) and
+    `base` (4, 4), the robot's base frame in the world of the plates.
     Frozen: a changed profile is a new one (`with_calibration`,
     ``dataclasses.replace``).
 
@@ -377,6 +449,28 @@ class Profile(Record):
     sensor_range = _Forward[NDArray[np.float64]]("sensor", "range")
     joints = _Forward[tuple[int, ...]]("calibration", "joints")
 
+    @property
+    def measurement_kind(self) -> MeasurementKind:
+        """What the sensor measures (``[sensor] kind``)."""
+        return self.sensor.measurement_kind
+
+    @property
+    def base(self) -> NDArray[np.float64]:
+        """The robot's base frame in the world, shape (4, 4): identity unless ``[robot] base`` says otherwise."""
+        return np.eye(4) if self.robot.base is None else self.robot.base.transform
+
+    def in_robot_base(self) -> Profile:
+        """The same cell with the world moved onto the robot's base: plates in the base frame, the base identity.
+
+        For what plans in joint space from the plates (poses, inverse
+        kinematics, the collision check): they work in the robot's own frame.
+        """
+        if self.robot.base is None:
+            return self
+        world2base = np.linalg.inv(self.base).astype(np.float64)
+        return replace(self, robot=replace(self.robot, base=None),
+                       planes=tuple(plate.transformed(world2base) for plate in self.planes))
+
     def with_calibration(self, zero: ArrayLike, sensor_origin: ArrayLike, sensor_phi: ArrayLike,
                          n_tildes: ArrayLike, joints: tuple[int, ...] | None = None) -> Profile:
         """A new profile holding calibrated values in every section; plates move onto the new planes.
@@ -386,9 +480,9 @@ class Profile(Record):
         zero : array-like, shape (6,)
             Zero-reference counts.
         sensor_origin : array-like, shape (3,)
-            m.
-        sensor_phi : array-like, shape (2,)
-            rad.
+            m: the beam origin, or a probe's tip.
+        sensor_phi : array-like, shape (2,) or (0,)
+            rad; empty for a probe.
         n_tildes : array-like, shape (n_planes, 3)
             1/m.
         joints : sequence of int, optional
@@ -403,8 +497,7 @@ class Profile(Record):
         return replace(
             self,
             encoder=replace(self.encoder, zero=np.asarray(zero, dtype=float)),
-            sensor=replace(self.sensor, origin=np.asarray(sensor_origin, dtype=float),
-                           phi=np.asarray(sensor_phi, dtype=float)),
+            sensor=self.sensor.with_vector(np.concatenate([np.ravel(sensor_origin), np.ravel(sensor_phi)])),
             planes=tuple(plate.on_plane(n) for plate, n in zip(self.planes, np.asarray(n_tildes), strict=True)),
             calibration=calibration,
             provenance=ProvenanceSection(),
@@ -429,6 +522,8 @@ def profile_from_dict(data: dict[str, Any], source: str = "<profile>") -> Profil
     problems = Problems(source)
     profile = parse_record(Profile, data, problems)
     problems.raise_if_any()
+    for name, message in profile.sensor.problems():
+        problems.add(f"sensor.{name}", message)
     for i, plate in enumerate(profile.planes):
         for name, message in plate.problems():
             problems.add(f"plane[{i}]" + (f".{name}" if name else ""), message)
