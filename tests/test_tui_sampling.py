@@ -22,6 +22,7 @@ from textual.widgets import Checkbox, Input, RadioSet
 
 from planecal_core import load_profile, load_samples
 from planecal_core.hal import CellSpec, SerialSpec, UdpSpec
+from planecal_core.hal.motion import CYCLE
 from planecal_core.sim.backend import SimSpec
 from planecal_core.truth import load_truth
 from planecal_tui import CellChoice, make_app
@@ -41,8 +42,8 @@ def fast_profile(tmp_path, name="nachi_mc70.toml"):
     return path
 
 
-def sim_app(tmp_path, seed=11, name="nachi_mc70.toml"):
-    return make_app(profile=fast_profile(tmp_path, name), cell=CellChoice(CellSpec(SimSpec(seed))),
+def sim_app(tmp_path, seed=11, name="nachi_mc70.toml", period=CYCLE):
+    return make_app(profile=fast_profile(tmp_path, name), cell=CellChoice(CellSpec(SimSpec(seed)), period=period),
                     sample_dir=tmp_path, save_dir=tmp_path)
 
 

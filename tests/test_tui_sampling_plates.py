@@ -6,12 +6,12 @@ from textual.widgets import Input
 
 from planecal_core import load_samples
 from planecal_core.sampling import RunPhase
-from tests.support.tui import message, type_into, wait_until
+from tests.support.tui import FAST, message, type_into, wait_until
 from tests.test_tui_sampling import connected, generate, sim_app
 
 
 async def test_a_plate_losing_more_than_a_fifth_of_its_poses_is_warned_about(tmp_path):
-    app = sim_app(tmp_path, name="nachi_mc70_3planes.toml")
+    app = sim_app(tmp_path, name="nachi_mc70_3planes.toml", period=FAST)
     async with app.run_test(size=(80, 24)) as pilot:
         screen = await connected(app, pilot)
         link = app.session.link

@@ -2,6 +2,7 @@
 
 import asyncio
 
+import pytest
 from textual.widgets import Input
 
 from planecal_core import load_samples
@@ -59,6 +60,9 @@ async def test_a_stopped_file_is_resumed_up_to_the_count(tmp_path):
         assert app.session.last_samples == out and screen.resume is None
 
 
+# About 110 s: after the refused Generate and the resume, each key takes seconds to be handled on the
+# in-process simulated cell (left to find: see the closing note of issue 11); in `make test-all`.
+@pytest.mark.slow
 async def test_the_file_exists_message_offers_to_resume_it(tmp_path):
     app = sim_app(tmp_path)
     async with app.run_test(size=(80, 24)) as pilot:

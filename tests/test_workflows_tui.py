@@ -17,13 +17,11 @@ from planecal_core.truth import save_truth
 from planecal_core.workflows import DEFAULT_BOOTSTRAP, choose_subset_sizes
 from planecal_tui import CellChoice, make_app
 from planecal_tui.screens import AnalysisScreen, OptimizationScreen, PathDialog, SamplingScreen
-from tests.support.tui import message, settle, type_into, wait_until
+from tests.support.tui import FAST, message, settle, type_into, wait_until
 
 ROOT = Path(__file__).resolve().parents[1]
 PROFILE = ROOT / "profiles" / "nachi_mc70.toml"
 SAMPLES = ROOT / "examples" / "mc70_samples.txt"
-#: The in-process simulated cell's cycle, s: fast, and slow enough to leave the planner's process a core.
-FAST = 0.002
 
 
 def without_date(data):

@@ -8,6 +8,10 @@ from textual.widgets import Static
 
 #: How often a wait looks at the app, s (the screens poll their runs at 10 Hz).
 LOOK_PERIOD = 0.02
+#: The in-process simulated cell's cycle for tests of whole runs, s: fast, and slow enough to leave the
+#: planner's process a core. Tests of what a stop does within one cycle keep the real 10 ms, and so do tests
+#: that go on after a stop: a robot held at 500 Hz starves the app's event loop of the interpreter.
+FAST = 0.002
 
 
 async def settle(pilot):
