@@ -1,10 +1,20 @@
-"""The analysis screen: how the joint offsets spread with the number of samples.
+"""The analysis screen: can the offsets be trusted? (seed 8.4 and 9.3).
 
-Seed 9.3's result analysis on the last optimization's samples:
-`planecal_core.workflows.analyze` (what ``planecal analyze`` runs)
-calibrates random subsets of each size in a worker; the table and the plot
-show the spread of each joint's offset against the size, next to what the
-covariance predicts. Sizes left at ``auto`` are chosen from the pool.
+On the last optimization's samples, in a worker, `planecal_core.workflows.build_report`
+(what ``planecal report`` runs) computes what the tabs show:
+
+- Subsets: random subsets of each size calibrated; the spread of each
+  joint's offset against the size, next to what the covariance predicts.
+  Sizes left at ``auto`` are chosen from the pool (`choose_subset_sizes`),
+  and the message says which.
+- Bootstrap: the percentile intervals of the joint offsets.
+- Hold-out: a fit on a share of the samples (`holdout_for`, as the report
+  the optimization screen writes), validated on the others.
+- Gauge block: the virtual gauge block, for a file sampled on the
+  simulated cell in this session (its truth is known).
+
+The figures are the report's: the optimization screen's report (ctrl+b)
+takes this analysis' sizes, repeats, bootstrap and seed.
 """
 
 from __future__ import annotations
@@ -18,25 +28,54 @@ from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
 from textual.containers import Horizontal, VerticalScroll
 from textual.message import Message
-from textual.widgets import Button, DataTable, Footer, Header, Input, Label, ProgressBar, Static
+from textual.widgets import (
+    Button,
+    DataTable,
+    Footer,
+    Header,
+    Input,
+    Label,
+    ProgressBar,
+    Static,
+    TabbedContent,
+    TabPane,
+)
 
-from planecal_core.analysis.subsets import DEFAULT_REPEATS
-from planecal_core.workflows import Analysis, AnalyzeRequest, CalibrationOutcome, SubsetSpec, analyze, options
+from planecal_core.analysis.subsets import DEFAULT_REPEATS, SubsetAnalysis
+from planecal_core.analysis.validation import DEFAULT_TRAIN_SHARE
+from planecal_core.workflows import (
+    DEFAULT_BOOTSTRAP,
+    Analysis,
+    AnalyzeRequest,
+    CalibrationOutcome,
+    Report,
+    ReportRequest,
+    SubsetSpec,
+    build_report,
+    holdout_for,
+    options,
+)
 from planecal_core.workflows.options import AUTO
 
 from .. import plotting
 from ..base import SessionScreen
 from ..css import stylesheet
 from ..fields import FieldError, read_field
-from ..widgets import PlotView
+from ..widgets import BootstrapTable, GaugeTable, HoldoutTable, PlotView
 from ..work import Failed, deliver
+
+#: The seed of the analysis (``planecal report``'s default).
+SEED = 0
 
 
 class AnalysisScreen(SessionScreen):
-    """Subset sizes and repeats, Run, then the spread table and plot."""
+    """Subset sizes, repeats and bootstrap, Run, then the tabs of the analysis."""
 
     DEFAULT_CSS = stylesheet(__file__)
-    BINDINGS: ClassVar[list[BindingType]] = [Binding("ctrl+r", "run", "Run analysis")]
+    BINDINGS: ClassVar[list[BindingType]] = [
+        Binding("ctrl+r", "run", "Run analysis"),
+        Binding("ctrl+t", "next_tab", "Next tab"),
+    ]
 
     class Progress(Message):
         """`done` of `total` calibrations of the analysis are made."""
@@ -47,11 +86,11 @@ class AnalysisScreen(SessionScreen):
             self.total = total
 
     class Analysed(Message):
-        """The analysis is done."""
+        """The analysis is done: `report` holds every section the screen shows."""
 
-        def __init__(self, analysis: Analysis) -> None:
+        def __init__(self, report: Report) -> None:
             super().__init__()
-            self.analysis = analysis
+            self.report = report
 
     class AnalysisFailed(Failed):
         """The analysis failed."""
@@ -62,16 +101,30 @@ class AnalysisScreen(SessionScreen):
             yield Label("Subset sizes", classes="label")
             yield Input(AUTO, id="sizes", compact=True, tooltip="sizes such as 30,50,100, or auto: from the pool")
             yield Label("Repeats", classes="label")
-            yield Input(str(DEFAULT_REPEATS), id="repeats", compact=True)
+            yield Input(str(DEFAULT_REPEATS), id="repeats", compact=True, tooltip="subsets per size")
+            yield Label("Bootstrap", classes="label")
+            yield Input(str(DEFAULT_BOOTSTRAP), id="bootstrap", compact=True,
+                        tooltip="resamples of the pool for the offsets' intervals (0 for none)")
             yield Button("Run", id="run", variant="primary", compact=True)
         yield ProgressBar(total=1, show_eta=False, id="bar")
         yield Static("", id="message")
-        yield DataTable(id="spread", cursor_type="row", zebra_stripes=True)
-        # The analysis' notes can be long: they scroll (Tab to them) rather than being cut.
-        with VerticalScroll(id="notes-box"):
-            yield Static("", id="notes")
-        yield PlotView("Spread of the joint offsets [mrad] against subset size", id="plot-spread",
-                       placeholder="run the analysis (ctrl+r) after an optimization (F4)")
+        with TabbedContent(id="tabs"):
+            with TabPane("Subsets", id="subsets"):
+                yield DataTable(id="spread", cursor_type="row", zebra_stripes=True)
+                # The analysis' notes can be long: they scroll (Tab to them) rather than being cut.
+                with VerticalScroll(id="notes-box"):
+                    yield Static("", id="notes")
+                yield PlotView("Spread of the joint offsets [mrad] against subset size", id="plot-spread",
+                               placeholder="run the analysis (ctrl+r) after an optimization (F4)")
+            with TabPane("Bootstrap", id="bootstrap-tab"):
+                yield Static("", id="bootstrap-hint", classes="hint")
+                yield BootstrapTable(id="bootstrap-table")
+            with TabPane("Hold-out", id="holdout-tab"):
+                yield Static("", id="holdout-hint", classes="hint")
+                yield HoldoutTable(id="holdout-table")
+            with TabPane("Gauge block", id="gauge-tab"):
+                yield Static("", id="gauge-hint", classes="hint")
+                yield GaugeTable(id="gauge-table")
         yield Footer(compact=True, show_command_palette=False)
 
     def on_screen_resume(self) -> None:
@@ -88,6 +141,16 @@ class AnalysisScreen(SessionScreen):
     def on_input_submitted(self, event: Input.Submitted) -> None:
         self.action_run()
 
+    def report_request(self, calibration: CalibrationOutcome, subsets: SubsetSpec) -> ReportRequest:
+        """What the screen computes: the report the optimization screen would write after this analysis.
+
+        The hold-out fits on the default share of the samples when that
+        determines the parameters (`holdout_for`); the truth is the
+        simulated cell's, when this session sampled the file there.
+        """
+        truth = self.session.truths.get(calibration.request.samples.resolve())
+        return ReportRequest(calibration.request, subsets, holdout_for(calibration), truth, seed=SEED)
+
     def action_run(self) -> None:
         """Analyse the last optimization's samples in a worker."""
         calibration = self.session.calibration
@@ -97,20 +160,21 @@ class AnalysisScreen(SessionScreen):
         try:
             sizes = read_field(self.query_one("#sizes", Input), "Subset sizes", options.subset_sizes)
             repeats = read_field(self.query_one("#repeats", Input), "Repeats", options.repeats)
+            bootstrap = read_field(self.query_one("#bootstrap", Input), "Bootstrap", options.bootstrap)
         except FieldError as exc:
             self._say(str(exc), error=True)
             return
-        request = AnalyzeRequest(calibration.request, SubsetSpec(sizes, repeats))
+        request = self.report_request(calibration, SubsetSpec(sizes, repeats, bootstrap))
         self.query_one("#run", Button).disabled = True
-        self._say("Calibrating the subsets ...")
+        self._say("Calibrating the subsets, the bootstrap and the hold-out ...")
         self._analyse(request, calibration)
 
     @work(thread=True, exclusive=True, group="analysis", exit_on_error=False)
-    def _analyse(self, request: AnalyzeRequest, calibration: CalibrationOutcome) -> None:
+    def _analyse(self, request: ReportRequest, calibration: CalibrationOutcome) -> None:
         def progress(done: int, total: int) -> None:
             self.post_message(self.Progress(done, total))
 
-        deliver(self, lambda: analyze(request, calibrated=calibration, progress=progress), self.Analysed,
+        deliver(self, lambda: build_report(request, calibrated=calibration, progress=progress), self.Analysed,
                 self.AnalysisFailed)
 
     @on(Progress)
@@ -126,11 +190,26 @@ class AnalysisScreen(SessionScreen):
     def _analysed(self, message: Analysed) -> None:
         # Shown from the table's own message pump: it measures its columns
         # right after it gets its rows, before the screen draws it.
-        self.query_one("#spread", DataTable).call_later(self._show, message.analysis)
+        self.query_one("#spread", DataTable).call_later(self._show, message.report)
 
-    def _show(self, analysis: Analysis) -> None:
+    def _show(self, report: Report) -> None:
         self.query_one("#run", Button).disabled = False
-        subsets = analysis.subsets
+        spec, subsets = report.request.subsets, report.subsets
+        assert spec is not None and subsets is not None  # the screen always asks for them
+        self._show_subsets(subsets, report.warnings)
+        self._show_bootstrap(report)
+        self._show_holdout(report)
+        self._show_gauge(report)
+        sizes = ", ".join(str(r.size) for r in subsets.rows)
+        chosen = f" (auto for {subsets.pool_size} samples: {sizes})" if spec.sizes is None and sizes else ""
+        self._say(f"{len(subsets.rows)} sizes analysed{chosen}. std: each offset's spread over the subsets; "
+                  "pred: as the pool's covariance predicts; mrad.", error=not subsets.rows)
+        # Last: the screens and the tests take the analysis as shown once it is here. The
+        # optimization screen's report takes its subsets and seed from it.
+        self.session.analysis = Analysis(AnalyzeRequest(report.request.calibration, spec, report.request.seed),
+                                         report.calibration, report.identifiability, subsets)
+
+    def _show_subsets(self, subsets: SubsetAnalysis, warnings: tuple[str, ...]) -> None:
         sizes, std, predicted = subsets.joint_spread_by_size()
         table: DataTable[str | Text] = self.query_one("#spread", DataTable)
         table.clear(columns=True)
@@ -140,14 +219,46 @@ class AnalysisScreen(SessionScreen):
         for row, s, p in zip(subsets.rows, std, predicted):
             table.add_row(str(row.size), f"{row.fits}/{row.repeats}",
                           *(Text(f"{v * 1e3:.4f}", justify="right") for v in np.concatenate([s, p])))
-        if len(sizes):
-            self.query_one("#plot-spread", PlotView).show(plotting.Lines(
-                sizes, std.T * 1e3, [f"q{j}" for j in subsets.joints], "subset size", log_y=True))
-        self._say(f"{len(subsets.rows)} sizes analysed: the spread (std) of each offset over the subsets and "
-                  "the spread the pool's covariance predicts (pred), mrad.", error=not subsets.rows)
-        self.query_one("#notes", Static).update("\n".join(f"• {w}" for w in subsets.warnings))
-        # Last: the screens and the tests take the analysis as shown once it is here.
-        self.session.analysis = analysis
+        plot = self.query_one("#plot-spread", PlotView)
+        plot.show(plotting.Lines(sizes, std.T * 1e3, [f"q{j}" for j in subsets.joints], "subset size", log_y=True)
+                  if len(sizes) else None)
+        self.query_one("#notes", Static).update("\n".join(f"• {w}" for w in warnings))
+
+    def _show_bootstrap(self, report: Report) -> None:
+        assert report.subsets is not None
+        b = report.subsets.bootstrap
+        result = report.calibration.result
+        # Zero counts mean nothing to a controller that reports joint angles (as planecal analyze).
+        self.query_one(BootstrapTable).show(b, counts=not result.joint_unit.is_angle)
+        self._hint("bootstrap", "No bootstrap: set Bootstrap above 0 and run again." if b is None else
+                   f"{b.confidence:.0%} intervals of each joint offset's correction, from {b.resamples} "
+                   "resamples of the pool, and as new zero-reference counts:")
+
+    def _show_holdout(self, report: Report) -> None:
+        h = report.holdout
+        self.query_one(HoldoutTable).show(h)
+        if h is None:
+            self._hint("holdout", f"No hold-out validation: {DEFAULT_TRAIN_SHARE:.0%} of the "
+                       f"{len(report.calibration.samples)} samples do not determine the parameters twice over.")
+            return
+        # The ratio says whether the fit generalises: near 1, the model explains samples it never saw.
+        ratio = f" ({h.after.rms / h.fit.rms:.2f}x)" if h.fit.rms > 0 else ""
+        self._hint("holdout", f"Fit on {len(h.train_rows)} samples, validated on the other {len(h.test_rows)}: "
+                   f"held-out rms {h.after.rms:.4f} mm against the fit's {h.fit.rms:.4f} mm{ratio}.")
+
+    def _show_gauge(self, report: Report) -> None:
+        self.query_one(GaugeTable).show(report.gauge)
+        if report.request.truth is None:
+            self._hint("gauge", "No gauge block: it needs the simulated cell's truth, known for a file "
+                       "sampled on the simulated cell in this session (F3).")
+        elif report.gauge is None:
+            self._hint("gauge", "No gauge block: it could not be placed (see the notes on the Subsets tab).")
+        else:
+            self._hint("gauge", f"A {report.request.gauge_length_mm:g} mm gauge block measured on the simulated "
+                       "cell with the nominal (before) and the calibrated (after) model:")
+
+    def _hint(self, tab: str, text: str) -> None:
+        self.query_one(f"#{tab}-hint", Static).update(text)
 
     def _say(self, message: str, error: bool = False) -> None:
         self.query_one("#message", Static).update(Text(message, style="bold red" if error else ""))

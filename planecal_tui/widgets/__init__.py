@@ -26,3 +26,9 @@ __all__ = [
     "SampleTable",
     "ZeroTable",
 ]
+
+from .bootstrap_table import BootstrapTable
+from .gauge_table import GaugeTable
+from .holdout_table import HoldoutTable
+
+__all__ += ["BootstrapTable", "GaugeTable", "HoldoutTable"]
