@@ -7,6 +7,7 @@ from rich.text import Text
 from planecal_core.analysis.subsets import Bootstrap
 
 from ..css import stylesheet
+from .parameter_table import fixed
 from .row_table import RowTable
 
 
@@ -24,5 +25,5 @@ class BootstrapTable(RowTable):
         b = bootstrap
         for i, joint in enumerate(b.joints):
             zero = f"{b.low_counts[i]:.1f} .. {b.high_counts[i]:.1f}" if counts else "-"
-            mrad = (Text(f"{v * 1e3:.4f}", justify="right") for v in (b.low[i], b.high[i], b.std[i]))
+            mrad = (Text(fixed(v * 1e3, 4), justify="right") for v in (b.low[i], b.high[i], b.std[i]))
             self.add_row(f"q{joint}", *mrad, Text(zero, justify="right"), key=f"q{joint}")

@@ -9,6 +9,7 @@ from rich.text import Text
 from planecal_core.analysis.validation import GaugeMeasurement
 
 from ..css import stylesheet
+from .parameter_table import fixed
 from .row_table import RowTable
 
 
@@ -22,7 +23,7 @@ class GaugeTable(RowTable):
         """Fill the table (None empties it)."""
         self.clear()
         for model, g in (gauge or {}).items():
-            true = "-" if g.true_length is None else f"{g.true_length * 1e3:.4f}"
-            error = "-" if g.error is None else f"{g.error * 1e3:+.4f}"
-            self.add_row(model, *(Text(t, justify="right") for t in (f"{g.length * 1e3:.4f}", true, error,
-                                                                       f"{g.parallelism_deg:.4f}")), key=model)
+            true = "-" if g.true_length is None else fixed(g.true_length * 1e3, 4)
+            error = "-" if g.error is None else fixed(g.error * 1e3, 4)
+            self.add_row(model, *(Text(t, justify="right") for t in (fixed(g.length * 1e3, 4), true, error,
+                                                                       fixed(g.parallelism_deg, 4))), key=model)

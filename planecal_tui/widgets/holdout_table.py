@@ -7,6 +7,7 @@ from rich.text import Text
 from planecal_core.analysis.validation import ErrorStats, HoldoutResult
 
 from ..css import stylesheet
+from .parameter_table import fixed
 from .row_table import RowTable
 
 
@@ -29,5 +30,5 @@ class HoldoutTable(RowTable):
 
     @staticmethod
     def _cells(stats: ErrorStats) -> list[Text]:
-        return [Text(str(stats.count), justify="right"), Text(f"{stats.rms:.4f}", justify="right"),
-                Text(f"{stats.max_abs:.4f}", justify="right"), Text(f"{stats.mean:+.4f}", justify="right")]
+        return [Text(str(stats.count), justify="right"),
+                *(Text(fixed(v, 4), justify="right") for v in (stats.rms, stats.max_abs, stats.mean))]
