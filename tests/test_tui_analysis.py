@@ -183,11 +183,18 @@ async def test_gauge_block_with_the_simulated_cells_truth_and_no_holdout_for_few
         # The calibrated model measures the block better than the nominal one.
         assert abs(report.gauge["after"].error) < abs(report.gauge["before"].error)
         assert message(app, "#gauge-hint").startswith("A 100 mm gauge block measured on the simulated cell")
+        # The truth's other part of the report: the flange error over the grid, as the report's JSON has it.
+        acc = report.data()["accuracy"]
+        assert f"over {acc['grid_points']} grid poses" in message(app, "#accuracy")
+        assert (f"mean {acc['grid_before']['mean_mm']:.4f} -> {acc['grid_after']['mean_mm']:.4f} mm"
+                in message(app, "#accuracy"))
+        assert acc["grid_after"]["mean_mm"] < acc["grid_before"]["mean_mm"]
 
         await show_tab(pilot, "holdout-tab")
         assert screen.query_one(HoldoutTable).row_count == 0
         assert message(app, "#holdout-hint") == (
-            "No hold-out validation: 30% of the 40 samples do not determine the parameters twice over.")
+            "No hold-out validation: a fit on 30% of the 40 samples would not determine the parameters well "
+            "(planecal report --holdout can fit on a larger share).")
         await show_tab(pilot, "bootstrap-tab")
         assert screen.query_one(BootstrapTable).row_count == 0
         assert message(app, "#bootstrap-hint") == "No bootstrap: set Bootstrap above 0 and run again."

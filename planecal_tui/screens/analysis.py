@@ -19,7 +19,7 @@ takes this analysis' sizes, repeats, bootstrap and seed.
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from rich.text import Text
@@ -125,6 +125,7 @@ class AnalysisScreen(SessionScreen):
             with TabPane("Gauge block", id="gauge-tab"):
                 yield Static("", id="gauge-hint", classes="hint")
                 yield GaugeTable(id="gauge-table")
+                yield Static("", id="accuracy", classes="hint")
         yield Footer(compact=True, show_command_palette=False)
 
     def on_screen_resume(self) -> None:
@@ -238,8 +239,9 @@ class AnalysisScreen(SessionScreen):
         h = report.holdout
         self.query_one(HoldoutTable).show(h)
         if h is None:
-            self._hint("holdout", f"No hold-out validation: {DEFAULT_TRAIN_SHARE:.0%} of the "
-                       f"{len(report.calibration.samples)} samples do not determine the parameters twice over.")
+            self._hint("holdout", f"No hold-out validation: a fit on {DEFAULT_TRAIN_SHARE:.0%} of the "
+                       f"{len(report.calibration.samples)} samples would not determine the parameters well "
+                       "(planecal report --holdout can fit on a larger share).")
             return
         # The ratio says whether the fit generalises: near 1, the model explains samples it never saw.
         ratio = f" ({h.after.rms / h.fit.rms:.2f}x)" if h.fit.rms > 0 else ""
@@ -256,6 +258,17 @@ class AnalysisScreen(SessionScreen):
         else:
             self._hint("gauge", f"A {report.request.gauge_length_mm:g} mm gauge block measured on the simulated "
                        "cell with the nominal (before) and the calibrated (after) model:")
+        accuracy = "" if report.accuracy is None else self._accuracy_text(report.accuracy.to_dict())
+        self.query_one("#accuracy", Static).update(accuracy)
+
+    @staticmethod
+    def _accuracy_text(acc: dict[str, Any]) -> str:
+        """The report's accuracy section in two lines: the flange error over the grid, ISO 9283's worst AP_p."""
+        before, after = acc["grid_before"], acc["grid_after"]
+        ap_before, ap_after = acc["iso9283_before"]["ap_max_mm"], acc["iso9283_after"]["ap_max_mm"]
+        return (f"Flange position error over {acc['grid_points']} grid poses, before -> after: mean "
+                f"{before['mean_mm']:.4f} -> {after['mean_mm']:.4f} mm, max {before['max_mm']:.4f} -> "
+                f"{after['max_mm']:.4f} mm; ISO 9283 AP_p max {ap_before:.4f} -> {ap_after:.4f} mm.")
 
     def _hint(self, tab: str, text: str) -> None:
         self.query_one(f"#{tab}-hint", Static).update(text)
