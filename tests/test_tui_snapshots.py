@@ -10,6 +10,7 @@ import shutil
 import pytest
 
 from planecal_core.hal import CellSpec
+from planecal_core.sim import simulate_samples
 from planecal_core.sim.backend import SimSpec
 from planecal_tui import CellChoice, make_app
 from planecal_tui.screens.sampling import POLL_PERIOD
@@ -77,9 +78,19 @@ def test_sampling(snap_compare, home, size, tab):
     assert snap_compare(app, terminal_size=size, run_before=connect)
 
 
-@pytest.mark.parametrize("size", SIZES, ids=lambda s: f"{s[0]}x{s[1]}")
-def test_analysis(snap_compare, home, size):
-    app = make_app(profile="profiles/nachi_mc70.toml", samples="examples/mc70_samples.txt", start="optimization")
+# The subsets at both sizes; the other tabs at 80x24, the gauge block on a file with the simulated cell's truth.
+@pytest.mark.parametrize("tab, size", [("subsets", (80, 24)), ("subsets", (120, 40)), ("bootstrap-tab", (80, 24)),
+                                       ("holdout-tab", (80, 24)), ("gauge-tab", (80, 24))],
+                         ids=lambda v: f"{v[0]}x{v[1]}" if isinstance(v, tuple) else v)
+def test_analysis(snap_compare, home, size, tab, mc70):
+    samples = "examples/mc70_samples.txt"
+    truth = None
+    if tab == "gauge-tab":
+        samples = "sim.txt"
+        truth = simulate_samples(mc70, 120, home / samples, seed=5).truth
+    app = make_app(profile="profiles/nachi_mc70.toml", samples=samples, start="optimization")
+    if truth is not None:
+        app.session.truths[(home / samples).resolve()] = truth  # as a file sampled on the simulated cell
 
     async def analyse(pilot):
         await pilot.press("ctrl+r")
@@ -87,8 +98,10 @@ def test_analysis(snap_compare, home, size):
         await pilot.press("f5")
         pilot.app.screen.query_one("#sizes").value = "20,40,60"
         pilot.app.screen.query_one("#repeats").value = "4"
+        pilot.app.screen.query_one("#bootstrap").value = "40"
         await pilot.press("ctrl+r")
         await wait_until(pilot, lambda: pilot.app.session.analysis is not None, "the subset analysis")
+        pilot.app.screen.query_one("#tabs").active = tab
         await still(pilot)
 
     assert snap_compare(app, terminal_size=size, run_before=analyse)
