@@ -73,6 +73,12 @@ async def test_analysis_needs_an_optimization_and_good_sizes():
         await pilot.press("ctrl+r")
         # The command line's message for --sizes, after the field's name.
         assert message(app) == "Subset sizes: expected subset sizes like 30,50,100,150, got 'ten'"
+        await type_into(pilot, "auto")
+        app.screen.query_one("#bootstrap", Input).focus()
+        await type_into(pilot, "-1")
+        await pilot.press("ctrl+r")
+        # planecal analyze --bootstrap's message.
+        assert message(app) == "Bootstrap: expected an integer >= 0, got '-1'"
 
 
 def cells(table):
@@ -198,3 +204,29 @@ async def test_gauge_block_with_the_simulated_cells_truth_and_no_holdout_for_few
         await show_tab(pilot, "bootstrap-tab")
         assert screen.query_one(BootstrapTable).row_count == 0
         assert message(app, "#bootstrap-hint") == "No bootstrap: set Bootstrap above 0 and run again."
+
+
+async def test_a_new_optimization_clears_the_last_ones_analysis():
+    app = make_app(profile=PROFILE, samples=SAMPLES, start="optimization")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("ctrl+r")
+        await settle(pilot)
+        await pilot.press("f5")
+        screen = app.screen
+        screen.query_one("#sizes", Input).value = "30"
+        screen.query_one("#repeats", Input).value = "2"
+        screen.query_one("#bootstrap", Input).value = "10"
+        await pilot.press("ctrl+r")
+        await wait_until(pilot, lambda: app.session.analysis is not None, "the analysis")
+        shown = message(app)
+        # Back from another screen, the same optimization's analysis stays, message and all.
+        await pilot.press("f4", "f5")
+        assert screen.query_one("#spread", DataTable).row_count == 1 and message(app) == shown
+        await pilot.press("f4", "ctrl+r")
+        await settle(pilot)
+        await pilot.press("f5")
+        assert screen.query_one("#spread", DataTable).row_count == 0
+        assert screen.query_one(BootstrapTable).row_count == screen.query_one(HoldoutTable).row_count == 0
+        assert screen.query_one("#plot-spread", PlotView).figure is None
+        assert message(app, "#holdout-hint") == message(app, "#notes") == ""
+        assert message(app).endswith("Run the analysis with ctrl+r.")

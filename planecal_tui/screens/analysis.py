@@ -95,6 +95,9 @@ class AnalysisScreen(SessionScreen):
     class AnalysisFailed(Failed):
         """The analysis failed."""
 
+    #: The optimization being analysed in the worker, if any.
+    _analysing: CalibrationOutcome | None = None
+
     def compose(self) -> ComposeResult:
         yield Header()
         with Horizontal(id="controls"):
@@ -130,11 +133,28 @@ class AnalysisScreen(SessionScreen):
 
     def on_screen_resume(self) -> None:
         calibration = self.session.calibration
+        analysis = self.session.analysis
+        if calibration is not None and (self._analysing is calibration or (
+                analysis is not None and analysis.calibration is calibration)):
+            return  # what the screen shows, or is computing, is still the last optimization's
+        # Another optimization since (or none): the old figures are not its own.
+        self._clear()
         if calibration is None:
             self._say("No optimization yet: run one on the optimization screen (F4).")
             return
         result = calibration.result
         self._say(f"Samples: {result.samples.path}, {result.samples_used} in use. Run the analysis with ctrl+r.")
+
+    def _clear(self) -> None:
+        """Show no analysis."""
+        self.query_one("#spread", DataTable).clear(columns=True)
+        self.query_one("#plot-spread", PlotView).show(None)
+        self.query_one("#bar", ProgressBar).update(total=1, progress=0)
+        self.query_one(BootstrapTable).show(None)
+        self.query_one(HoldoutTable).show(None)
+        self.query_one(GaugeTable).show(None)
+        for static in ("#notes", "#bootstrap-hint", "#holdout-hint", "#gauge-hint", "#accuracy"):
+            self.query_one(static, Static).update("")
 
     def on_button_pressed(self, event: Button.Pressed) -> None:
         self.action_run()
@@ -167,6 +187,7 @@ class AnalysisScreen(SessionScreen):
             return
         request = self.report_request(calibration, SubsetSpec(sizes, repeats, bootstrap))
         self.query_one("#run", Button).disabled = True
+        self._analysing = calibration
         self._say("Calibrating the subsets, the bootstrap and the hold-out ...")
         self._analyse(request, calibration)
 
@@ -185,6 +206,7 @@ class AnalysisScreen(SessionScreen):
     @on(AnalysisFailed)
     def _failed(self, message: AnalysisFailed) -> None:
         self.query_one("#run", Button).disabled = False
+        self._analysing = None
         self._say(message.text, error=True)
 
     @on(Analysed)
@@ -195,6 +217,10 @@ class AnalysisScreen(SessionScreen):
 
     def _show(self, report: Report) -> None:
         self.query_one("#run", Button).disabled = False
+        self._analysing = None
+        if report.calibration is not self.session.calibration:
+            self._say("Another optimization ran meanwhile: run the analysis again (ctrl+r).", error=True)
+            return
         spec, subsets = report.request.subsets, report.subsets
         assert spec is not None and subsets is not None  # the screen always asks for them
         self._show_subsets(subsets, report.warnings)
