@@ -6,6 +6,7 @@ import numpy as np
 from textual.widgets import DataTable, Input
 
 from planecal_core.analysis import subset_analysis
+from planecal_core.cli import main
 from planecal_core.sim import simulate_samples
 from planecal_core.workflows import CalibrateRequest, ReportRequest, SubsetSpec, build_report, choose_subset_sizes
 from planecal_tui import make_app
@@ -157,6 +158,14 @@ async def test_auto_sizes_bootstrap_and_holdout_at_80x24_are_the_reports(tmp_pat
     data = json.loads((tmp_path / "r.json").read_text())
     assert data["holdout"]["validation_after"]["rms_mm"] == h.after.rms
     assert [j["high_mrad"] for j in data["subsets"]["bootstrap"]["joints"]] == list(b.high * 1e3)
+    # ... and is planecal report's for the same options, apart from the date.
+    assert main(["report", str(SAMPLES), "--profile", str(PROFILE), "--out", str(tmp_path / "cli.md"),
+                 "--repeats", "4", "--bootstrap", "40", "--holdout", "0.3"]) == 0
+    cli = json.loads((tmp_path / "cli.json").read_text())
+    assert {k: v for k, v in data.items() if k != "generated"} == {k: v for k, v in cli.items() if k != "generated"}
+    undated = [[line for line in (tmp_path / name).read_text().splitlines() if not line.startswith("Generated ")]
+               for name in ("r.md", "cli.md")]
+    assert undated[0] == undated[1]
 
 
 async def test_gauge_block_with_the_simulated_cells_truth_and_no_holdout_for_few_samples(mc70, tmp_path):
