@@ -39,7 +39,7 @@ def test_paths_are_used_as_they_are_and_unknown_names_say_what_there_is(monkeypa
     assert find_profile("nope.toml") == Path("nope.toml")
     assert find_profile("sub/nachi_mc70") == Path("sub/nachi_mc70")
     with pytest.raises(InputError, match=r"profile 'nachi': no such file, and no profile of that name \(there are: "
-                                         r"nachi_mc70, nachi_mc70_3planes, ur5"):
+                                         r"nachi_mc70, nachi_mc70_3planes, nachi_mc70_probe, ur5"):
         find_profile("nachi")
     assert main(["calibrate", str(EXAMPLE_SAMPLES), "--profile", "nachi"]) == 2
     assert capsys.readouterr().err.startswith("planecal calibrate: profile 'nachi': no such file")
