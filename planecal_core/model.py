@@ -426,12 +426,19 @@ class SystemModel:
         """Where a prediction describes a measurement, shape (n,): a beam meeting its plate ahead of the sensor."""
         return predicted > 0  # NaN compares False, without a warning
 
+    def _frames(self, x: NDArray[np.float64], actuators: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Every link's frame in the world of the plates (`link_frames`), shape (7, 4, 3, m).
+
+        The joint angles are the actuators' with their offsets, through the coupling (seed 6.1.1, 6.4.1).
+        """
+        qs = (actuators + self.layout.offsets(x)) @ self.coupling.T
+        return link_frames(self.dh, qs, self.base)
+
     def _geometry(self, x: NDArray[np.float64], actuators: NDArray[np.float64],
                   planes: NDArray[np.intp]) -> _Geometry:
         """Frames, beams and distances of some samples (eq. 6.12-6.16); shapes as `_Geometry`'s."""
         lay = self.layout
-        qs = (actuators + lay.offsets(x)) @ self.coupling.T
-        frames = link_frames(self.dh, qs, self.base)
+        frames = self._frames(x, actuators)
         R, position = frames[-1, :3], frames[-1, 3]
         o, z = x[lay.origin], beam_from_phi(x[lay.phi])
         origins = R[0] * o[0] + R[1] * o[1] + R[2] * o[2] + position
@@ -556,8 +563,7 @@ class ProbeModel(SystemModel):
                   planes: NDArray[np.intp]) -> _Geometry:
         """Frames, tips (as `origins`), the plates' unit normals (as `beams`) and the tips' distances."""
         lay = self.layout
-        qs = (actuators + lay.offsets(x)) @ self.coupling.T
-        frames = link_frames(self.dh, qs, self.base)
+        frames = self._frames(x, actuators)
         R, position = frames[-1, :3], frames[-1, 3]
         t = x[lay.origin]
         tips = R[0] * t[0] + R[1] * t[1] + R[2] * t[2] + position

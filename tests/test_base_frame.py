@@ -19,6 +19,7 @@ from planecal_core.profile import BaseTable
 from planecal_core.samples import load_samples
 from planecal_core.transforms import transform_from_xyz_rpy
 from planecal_core.truth import load_truth
+from tests.support.checks import assert_jacobian_matches_central_differences
 from tests.support.paths import MC70_3PLANES
 from tests.support.synthetic import make_samples, make_truth
 
@@ -74,13 +75,7 @@ def test_jacobian_with_a_base_matches_central_differences(mc70_3planes, rng):
     samples = make_samples(mc70_3planes, make_truth(mc70_3planes, rng), rng, 12)
     model, x, a = _state(profile, samples)
     x[:6] = rng.uniform(-0.01, 0.01, 6)
-    J = model.jacobian(x, model.state(x, a, samples.planes), samples.planes)
-    h = 1e-7
-    for i in range(model.layout.size):
-        dx = np.zeros_like(x)
-        dx[i] = h
-        fd = (model.distances(x + dx, a, samples.planes) - model.distances(x - dx, a, samples.planes)) / (2 * h)
-        np.testing.assert_allclose(J[:, i], fd, rtol=1e-5, atol=1e-8, err_msg=model.layout.names[i])
+    assert_jacobian_matches_central_differences(model, x, a, samples.planes)
 
 
 def test_batch_with_a_base_equals_a_loop(mc70_3planes, rng):

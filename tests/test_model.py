@@ -3,6 +3,7 @@ import pytest
 
 from planecal_core.model import ParameterKind, ParameterLayout, SystemModel, actuators_from_counts
 from planecal_core.sensor import beam_from_phi
+from tests.support.checks import assert_jacobian_matches_central_differences
 from tests.support.synthetic import make_samples, make_truth
 
 
@@ -20,13 +21,7 @@ def test_analytic_jacobian_matches_central_differences(robot, request, rng):
     model = SystemModel.from_profile(profile, joints=(1, 2, 3, 4, 5, 6))
     x = _perturbed_x(model, profile, rng)
     a = actuators_from_counts(samples.counts, profile.zero, profile.gain)
-    J = model.jacobian(x, model.state(x, a, samples.planes), samples.planes)
-    h = 1e-7
-    for i in range(model.layout.size):
-        dx = np.zeros_like(x)
-        dx[i] = h
-        fd = (model.distances(x + dx, a, samples.planes) - model.distances(x - dx, a, samples.planes)) / (2 * h)
-        np.testing.assert_allclose(J[:, i], fd, rtol=1e-5, atol=1e-8, err_msg=model.layout.names[i])
+    assert_jacobian_matches_central_differences(model, x, a, samples.planes)
 
 
 def test_batch_distances_equal_a_loop_of_single_samples(mc70_3planes, rng):

@@ -24,6 +24,7 @@ from planecal_core.samples import format_touch_row, load_samples, touch_header_l
 from planecal_core.sim import make_truth, simulate_samples
 from planecal_core.sim.touch import touch_joints
 from planecal_core.truth import load_truth
+from tests.support.checks import assert_jacobian_matches_central_differences
 from tests.support.paths import EXAMPLE_PROBE_SAMPLES, EXAMPLE_PROBE_TRUTH, MC70_PROBE
 from tests.test_base_frame import moved
 
@@ -86,13 +87,7 @@ def test_probe_jacobian_matches_central_differences(probe, touches, rng, with_ba
     model = SystemModel.from_profile(profile, ALL_JOINTS)
     x = _perturbed(model, profile, rng)
     a = actuators_from_samples(samples, profile)
-    J = model.jacobian(x, model.state(x, a, samples.planes), samples.planes)
-    h = 1e-7
-    for i in range(model.layout.size):
-        dx = np.zeros_like(x)
-        dx[i] = h
-        fd = (model.distances(x + dx, a, samples.planes) - model.distances(x - dx, a, samples.planes)) / (2 * h)
-        np.testing.assert_allclose(J[:, i], fd, rtol=1e-5, atol=1e-8, err_msg=model.layout.names[i])
+    assert_jacobian_matches_central_differences(model, x, a, samples.planes)
 
 
 def test_probe_batch_equals_a_loop(probe, touches, rng):
