@@ -41,11 +41,8 @@ class MeasurementKind(Enum):
         self.fields = fields
         self.residual = residual
         self.reads_distance = reads_distance
-
-    @property
-    def n_sensor(self) -> int:
-        """Sensor parameters in the vector."""
-        return sum(n for _, n in self.fields)
+        #: Sensor parameters in the vector (an attribute: the model's slices ask for it on every evaluation).
+        self.n_sensor = sum(n for _, n in fields)
 
     @classmethod
     def of_key(cls, key: str) -> MeasurementKind:

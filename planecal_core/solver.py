@@ -187,7 +187,8 @@ def _row_chunks(J: NDArray[np.float64], r: NDArray[np.float64], rows: NDArray[np
     """The rows in use of `J` (free columns) and `r`, a chunk at a time, times the square root of their weights."""
     for chunk in chunks(len(r)):
         keep = rows[chunk]
-        Jc, rc = J[chunk][keep], r[chunk][keep]
+        # Boolean indexing copies; a chunk whose rows are all in use is taken as it is.
+        Jc, rc = (J[chunk], r[chunk]) if keep.all() else (J[chunk][keep], r[chunk][keep])
         if not all_free:
             Jc = Jc[:, free]
         if weights is not None:
