@@ -364,3 +364,21 @@ async def test_saving_over_the_profile_in_use_says_so(tmp_path):
         await pilot.pause()
     assert (tmp_path / "cell.toml.bak").read_text() == original
     assert load_profile(active).provenance.samples == str(SAMPLES.resolve())
+
+
+async def test_outliers_are_named_by_their_line_in_the_file(tmp_path):
+    # Data row 7 read 0.5 mm long: the file's line 10 (a header and two comments come first).
+    lines = SAMPLES.read_text().splitlines()
+    data = [i for i, line in enumerate(lines) if line[:1].isdigit()]
+    fields = lines[data[6]].split("\t")
+    fields[6] = f"{float(fields[6]) + 0.5:.5f}"
+    lines[data[6]] = "\t".join(fields)
+    path = tmp_path / "with_outlier.txt"
+    path.write_text("\n".join(lines) + "\n")
+    app = make_app(profile=PROFILE, save_dir=tmp_path, sample_dir=tmp_path, start="optimization")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await open_file(app, pilot, path)
+        await pilot.press("ctrl+r")
+        await settle(pilot)
+        assert app.screen.result.outlier_rows == (7,)
+        assert f"outliers at lines {data[6] + 1} of with_outlier.txt" in str(app.screen.query_one("#summary").render())

@@ -37,7 +37,9 @@ class ResultSummary(Static):
             f"outliers eliminated {len(result.outlier_rows)}   bad reads {result.bad_reads}"
         )
         if result.outlier_rows:
-            text.append(f"\noutlier rows: {', '.join(map(str, result.outlier_rows))}")
+            # By file line, as the file's own errors and an editor count them.
+            where = result.samples.path.name if result.samples.path is not None else "the samples"
+            text.append(f"\noutliers at lines {', '.join(map(str, result.outlier_lines))} of {where}")
         for u in result.unidentifiable:
             text.append(f"\nnot identifiable: {u.message()}", style="yellow")
         for warning in result.warnings:
