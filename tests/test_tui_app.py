@@ -10,19 +10,7 @@ from planecal_tui.app import ACTIONS
 from planecal_tui.screens import ConfirmDialog, HelpDialog, OptimizationScreen
 from planecal_tui.widgets import Choice
 from tests.support.tui import wait_until
-from tests.test_tui_sampling import connected, deltas_after, sim_app, start_moving
-
-
-async def stop_and_check(app, pilot, motion, run, key):
-    """Press `key`; every message after the one in flight holds the delta (the motion froze)."""
-    await wait_until(pilot, lambda: motion.remaining > 20, "a long stretch of path to stop in")
-    await pilot.press(key)
-    stopped_at = motion.sent[-1][0]
-    held = tuple(motion.delta)
-    await asyncio.to_thread(motion.wait_cycles, 20, 5)
-    assert set(deltas_after(motion, stopped_at)) == {held}
-    await asyncio.to_thread(run.join, 10)
-    assert run.snapshot().stopped
+from tests.test_tui_sampling import connected, sim_app, start_moving, stop_and_check
 
 
 @pytest.mark.parametrize(("screen_key", "stop_key"), [("f2", "escape"), ("f4", "space"), ("f5", "ctrl+c")])
@@ -35,7 +23,7 @@ async def test_every_screen_shows_moving_and_stops_the_robot(tmp_path, screen_ke
         await wait_until(pilot, lambda: app.screen is not screen, "the other screen")
         await wait_until(pilot, lambda: app.sub_title.startswith("MOVING "), "MOVING in the header")
         assert re.match(r"MOVING \d+/8 ", app.sub_title), app.sub_title
-        await stop_and_check(app, pilot, link.motion, run, stop_key)
+        await stop_and_check(pilot, link.motion, run, stop_key)
         await wait_until(pilot, lambda: not app.sub_title.startswith("MOVING"), "the header to drop MOVING")
 
 

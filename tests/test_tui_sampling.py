@@ -175,6 +175,18 @@ def deltas_after(motion, t):
     return [tuple(d) for sent_at, _, d in list(motion.sent) if sent_at > t]
 
 
+async def stop_and_check(pilot, motion, run, key):
+    """Press `key`; every message after the one in flight holds the delta (the motion froze)."""
+    await wait_until(pilot, lambda: motion.remaining > 20, "a long stretch of path to stop in")
+    await pilot.press(key)
+    stopped_at = motion.sent[-1][0]
+    held = tuple(motion.delta)
+    await asyncio.to_thread(motion.wait_cycles, 20, 5)
+    assert set(deltas_after(motion, stopped_at)) == {held}
+    await asyncio.to_thread(run.join, 10)
+    assert run.snapshot().stopped
+
+
 async def test_stop_with_space_or_escape_freezes_the_motion(tmp_path):
     app = sim_app(tmp_path)
     async with app.run_test(size=(80, 24)) as pilot:
@@ -182,14 +194,7 @@ async def test_stop_with_space_or_escape_freezes_the_motion(tmp_path):
         motion = app.session.link.motion
         for key in ("space", "escape"):
             _, run = await start_moving(app, pilot, screen)
-            await wait_until(pilot, lambda: motion.remaining > 20, "a long stretch of path to stop in")
-            await pilot.press(key)
-            stopped_at = motion.sent[-1][0]
-            held = tuple(motion.delta)
-            await asyncio.to_thread(motion.wait_cycles, 20, 5)
-            # Every message after the one in flight repeats the held delta.
-            assert set(deltas_after(motion, stopped_at)) == {held}
-            await asyncio.to_thread(run.join, 10)
+            await stop_and_check(pilot, motion, run, key)
             await wait_until(pilot, lambda: app.session.run is None, "the screen to see the stop")
             assert run.snapshot().stopped and "Stopped after" in message(app)
             assert f"kept in {screen.out}" in message(app)  # the file that holds what was taken
